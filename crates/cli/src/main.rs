@@ -1,0 +1,45 @@
+//! `fracfit`: calibrates bonded-particle fracture models of asphalt concrete.
+//!
+//! A thin entry point: argument parsing and printing live here, the work in the library crates.
+
+mod validate;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Calibrates bonded-particle (distinct element) fracture models of asphalt concrete against
+/// lab tests. Units are SI unless a name says otherwise (`_mm`, `_gpa`, `_mpa`, `_kn`).
+#[derive(Debug, Parser)]
+#[command(name = "fracfit", version)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Reproduce the seed paper's validation Tables 1–5 (Kim & Buttlar).
+    ///
+    /// Tables 1–2: uniform axial compression in plane strain; E and ν from eqs. (9)–(10) against
+    /// eqs. (5)–(6). Tables 3–4: cantilever in plane stress; tip deflection against eq. (11) and
+    /// a Timoshenko (shear-corrected) deflection. These scenes are dimensionless, as in the
+    /// seed ("units": unit particle diameter for Tables 1–2, d = 0.001 for Tables 3–4,
+    /// thickness 1). Table 5: contact stiffness (N/m) and bond strength (N) from E (GPa),
+    /// ν and strength (MPa) at R = 0.35 mm, t = 50 mm.
+    Validate(validate::ValidateArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Validate(args) => validate::run(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,95 @@
+//! The `fracfit` binary, run as a user would.
+
+use std::process::Command;
+
+fn fracfit(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_fracfit"))
+        .args(args)
+        .output()
+        .expect("run fracfit")
+}
+
+#[test]
+fn validate_json_has_the_documented_keys_and_rows() {
+    let out = fracfit(&["validate", "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let axial = v["axial"].as_array().expect("axial array");
+    let cantilever = v["cantilever"].as_array().expect("cantilever array");
+    let table5 = v["table5"].as_array().expect("table5 array");
+    assert_eq!((axial.len(), cantilever.len(), table5.len()), (12, 18, 9));
+    for key in [
+        "arrangement",
+        "scale",
+        "kn",
+        "ks",
+        "e_dem",
+        "nu_dem",
+        "e_theory",
+        "nu_theory",
+    ] {
+        assert!(axial.iter().all(|r| !r[key].is_null()), "axial.{key}");
+    }
+    for key in [
+        "arrangement",
+        "refinement",
+        "kn",
+        "ks",
+        "tip_displacement_dem",
+        "tip_displacement_slender",
+        "tip_displacement_timoshenko",
+    ] {
+        assert!(
+            cantilever.iter().all(|r| !r[key].is_null()),
+            "cantilever.{key}"
+        );
+    }
+    for key in [
+        "case",
+        "phase",
+        "kn_n_per_m",
+        "ks_n_per_m",
+        "bond_strength_n",
+        "matches_seed",
+    ] {
+        assert!(table5.iter().all(|r| !r[key].is_null()), "table5.{key}");
+    }
+    let mismatches = table5.iter().filter(|r| r["matches_seed"] == false).count();
+    assert_eq!(mismatches, 4, "cases 2–3 mastic and interface");
+    assert!(
+        axial
+            .iter()
+            .any(|r| r["arrangement"] == "vertical" && r["scale"] == 4)
+    );
+}
+
+#[test]
+fn validate_table_prints_all_five_tables() {
+    let out = fracfit(&["validate"]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    for needle in ["Tables 1–2", "Tables 3–4", "Table 5", "wall time"] {
+        assert!(text.contains(needle), "missing {needle}");
+    }
+}
+
+#[test]
+fn help_explains_units() {
+    let out = fracfit(&["--help"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("SI"), "{text}");
+    let out = fracfit(&["validate", "--help"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("units") && text.contains("GPa"), "{text}");
+}
+
+#[test]
+fn unknown_subcommand_is_a_clear_error() {
+    let out = fracfit(&["frobnicate"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("frobnicate"));
+}

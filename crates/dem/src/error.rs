@@ -1,0 +1,86 @@
+//! Typed errors. Every input error names the field it came from.
+
+use thiserror::Error;
+
+/// Errors of the particle model and its solvers.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum DemError {
+    /// An input value is outside its valid range; `field` names the input.
+    #[error("invalid `{field}`: {reason}")]
+    InvalidParameter {
+        /// Name of the offending input, e.g. `material.poisson_ratio`.
+        field: String,
+        /// Why the value is rejected, including the value itself.
+        reason: String,
+    },
+    /// A bond or constraint refers to a particle that does not exist.
+    #[error("`{field}` refers to particle {index}, but the assembly has {count} particles")]
+    ParticleIndex {
+        /// Which input holds the reference.
+        field: String,
+        /// The index given.
+        index: usize,
+        /// Number of particles.
+        count: usize,
+    },
+    /// The constrained stiffness matrix is singular: the assembly can move as a rigid body or
+    /// has a mechanism.
+    #[error(
+        "the stiffness matrix is singular or not positive definite ({detail}); \
+         check that the supports prevent rigid-body motion"
+    )]
+    SingularSystem {
+        /// Solver detail.
+        detail: String,
+    },
+    /// The solve produced a non-finite value.
+    #[error("the solution is not finite at degree of freedom {dof}")]
+    NonFinite {
+        /// Global degree-of-freedom index.
+        dof: usize,
+    },
+}
+
+impl DemError {
+    /// Shorthand for [`DemError::InvalidParameter`].
+    pub fn invalid(field: impl Into<String>, reason: impl Into<String>) -> Self {
+        Self::InvalidParameter {
+            field: field.into(),
+            reason: reason.into(),
+        }
+    }
+}
+
+/// Checks that `value` is finite and strictly positive.
+pub fn require_positive(field: &str, value: f64) -> Result<f64, DemError> {
+    if !value.is_finite() {
+        return Err(DemError::invalid(
+            field,
+            format!("must be a finite number, got {value}"),
+        ));
+    }
+    if value <= 0.0 {
+        return Err(DemError::invalid(
+            field,
+            format!("must be > 0, got {value}"),
+        ));
+    }
+    Ok(value)
+}
+
+/// Checks that `value` is finite and not negative.
+pub fn require_non_negative(field: &str, value: f64) -> Result<f64, DemError> {
+    if !value.is_finite() {
+        return Err(DemError::invalid(
+            field,
+            format!("must be a finite number, got {value}"),
+        ));
+    }
+    if value < 0.0 {
+        return Err(DemError::invalid(
+            field,
+            format!("must be ≥ 0, got {value}"),
+        ));
+    }
+    Ok(value)
+}

@@ -1,0 +1,30 @@
+//! Bonded-particle (distinct element) model of the seed paper (Kim & Buttlar).
+//!
+//! Disks of radius R and thickness t, three degrees of freedom each (ux, uy, θ), joined by
+//! bonds with a normal secant stiffness Kn and a shear tangent stiffness Ks, eqs. (1)–(4).
+//! The shear force acts at the contact point, so it produces moments on both disks.
+//!
+//! The crate is pure computation: no I/O, no async, no service types. Every bare float carries
+//! its SI unit in its name.
+//!
+//! Stages, one module each:
+//! - [`elastic`]: continuum ↔ spring constants, eqs. (5)–(8), and bond strength;
+//! - [`model`]: particles and bonds (the assembly);
+//! - [`kinematics`]: relative displacement of a bond and its generalised forces;
+//! - [`constraints`]: fixed, prescribed and tied degrees of freedom;
+//! - [`linear`]: sparse assembly and the direct linear static solve (faer).
+
+pub mod constraints;
+pub mod elastic;
+pub mod error;
+pub mod kinematics;
+pub mod linear;
+pub mod model;
+
+pub use constraints::{Constraints, Dof};
+pub use elastic::{ElasticProperties, Plane, SpringStiffness};
+pub use error::DemError;
+pub use model::{Assembly, Bond, Particles};
+
+/// Degrees of freedom per particle: ux (m), uy (m), θ (rad).
+pub const DOFS_PER_PARTICLE: usize = 3;
