@@ -293,3 +293,71 @@ fn bad_assembly_inputs_name_their_fields() {
             .contains("constraints.prescribed")
     );
 }
+
+/// A prescribed opening of a bonded pair gives the reaction Kn·δ, and a scaled tie moves its
+/// DOF by the factor times the group's displacement.
+#[test]
+fn prescribed_displacement_and_scaled_tie_give_the_hand_computed_answer() {
+    let k = SpringStiffness {
+        kn_n_per_m: 2.0e6,
+        ks_n_per_m: 1.0e6,
+    };
+    let mut particles = Particles::default();
+    particles.push(0.0, 0.0, 0.5e-3);
+    particles.push(1.0e-3, 0.0, 0.5e-3);
+    particles.push(2.0e-3, 0.0, 0.5e-3);
+    let bonds = vec![
+        Bond {
+            i: 0,
+            j: 1,
+            springs: k,
+        },
+        Bond {
+            i: 1,
+            j: 2,
+            springs: k,
+        },
+    ];
+    let asm = Assembly {
+        particles,
+        bonds,
+        thickness_m: 0.05,
+    };
+    let mut c = Constraints::free(3);
+    c.clamp(0).expect("index");
+    let g = c.new_group();
+    // Particle 1 moves half as far as particle 2 along x: the chain stays uniformly strained.
+    c.tie_scaled(1, Component::Ux, g, 0.5).expect("index");
+    c.tie(2, Component::Ux, g).expect("index");
+    for p in [1, 2] {
+        c.prescribe(p, Component::Uy, 0.0).expect("index");
+        c.prescribe(p, Component::Theta, 0.0).expect("index");
+    }
+    let mut loads = Loads::none(3, 1);
+    loads.add_group(g, 10.0);
+    let sol = solve(&asm, &c, &loads).expect("solves");
+    // Generalised stiffness of the group: Kn·(0.5)² + Kn·(0.5)² = Kn/2.
+    let delta = sol.group_displacement[0];
+    assert!(
+        (delta - 10.0 / (0.5 * k.kn_n_per_m)).abs() < 1e-15,
+        "{delta}"
+    );
+    assert!((sol.displacement[3] - 0.5 * delta).abs() < 1e-18);
+    // Support reaction at the clamp: −Kn·(u1 − u0).
+    assert!((sol.reaction[0] + k.kn_n_per_m * 0.5 * delta).abs() < 1e-9);
+
+    // Prescribed displacement instead of a load: reaction Kn·δ at both ends.
+    let mut c = Constraints::free(3);
+    c.clamp(0).expect("index");
+    c.clamp(2).expect("index");
+    c.prescribe(2, Component::Ux, 1.0e-6).expect("index");
+    let sol = solve(&asm, &c, &Loads::none(3, 0)).expect("solves");
+    assert!((sol.displacement[3] - 0.5e-6).abs() < 1e-18);
+    let expected = k.kn_n_per_m * 0.5e-6;
+    assert!(
+        (sol.reaction[6] - expected).abs() < 1e-9 * expected,
+        "{}",
+        sol.reaction[6]
+    );
+    assert!((sol.reaction[0] + expected).abs() < 1e-9 * expected);
+}
