@@ -8,12 +8,14 @@
 //! its SI unit in its name.
 //!
 //! Stages, one module each:
+//! - [`bond_law`]: cohesive softening laws of a bond (linear, bilinear with a kink, exponential);
 //! - [`elastic`]: continuum ↔ spring constants, eqs. (5)–(8), and bond strength;
 //! - [`model`]: particles and bonds (the assembly);
 //! - [`kinematics`]: relative displacement of a bond and its generalised forces;
 //! - [`constraints`]: fixed, prescribed and tied degrees of freedom;
 //! - [`linear`]: sparse assembly and the direct linear static solve (faer).
 
+pub mod bond_law;
 pub mod constraints;
 pub mod elastic;
 pub mod error;
