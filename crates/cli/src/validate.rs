@@ -29,15 +29,12 @@ struct Report {
 /// Runs every validation scene and prints the report.
 pub fn run(args: &ValidateArgs) -> Result<()> {
     let start = Instant::now();
+    let (axial, cantilever, table5) = (axial_rows()?, cantilever_rows()?, table5_rows()?);
     let report = Report {
-        axial: axial_rows()?,
-        cantilever: cantilever_rows()?,
-        table5: table5_rows()?,
-        wall_s: 0.0,
-    };
-    let report = Report {
+        axial,
+        cantilever,
+        table5,
         wall_s: start.elapsed().as_secs_f64(),
-        ..report
     };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);

@@ -269,20 +269,18 @@ mod tests {
 
     /// Trapezoid work of the force along a path of openings, with the law's history.
     fn path_work(l: &CohesiveLaw, path: &[f64]) -> (f64, BondState) {
+        const STEPS: usize = 20_000;
         let mut state = BondState::default();
         let (mut f_prev, mut o_prev, mut work) = (0.0, 0.0, 0.0);
         for &target in path {
-            let steps = 20_000;
-            for k in 1..=steps {
-                let o = o_prev + (target - o_prev) * k as f64 / steps as f64;
+            let step = (target - o_prev) / STEPS as f64;
+            for _ in 0..STEPS {
+                let o = o_prev + step;
                 let (f, s) = l.force(o, state);
                 state = s;
-                work += 0.5
-                    * (f + f_prev)
-                    * (o - (o_prev + (target - o_prev) * (k - 1) as f64 / steps as f64));
-                f_prev = f;
+                work += 0.5 * (f + f_prev) * step;
+                (f_prev, o_prev) = (f, o);
             }
-            o_prev = target;
         }
         (work, state)
     }

@@ -117,7 +117,7 @@ fn slots(constraints: &Constraints) -> (Vec<Slot>, Vec<usize>, usize) {
         };
         out.push(s);
     }
-    // A group with no members still needs an index so its load is reported; give it none.
+    // A group with no members has no unknown: marked usize::MAX, its load is dropped.
     let groups = group_slot.iter().map(|s| s.unwrap_or(usize::MAX)).collect();
     (out, groups, next)
 }

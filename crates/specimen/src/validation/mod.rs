@@ -16,7 +16,7 @@ pub mod table5;
 
 use fracfit_dem::Particles;
 
-use crate::packing::{Arrangement, LINE_SPACING};
+use crate::packing::LINE_SPACING;
 
 pub use axial::{AxialRow, axial_rows, run_axial};
 pub use cantilever::{CantileverRow, cantilever_rows, run_cantilever};
@@ -51,9 +51,4 @@ pub(crate) fn centre_bounds(p: &Particles) -> (f64, f64, f64, f64) {
 /// Relative error |a − b| / |b|.
 pub fn relative_error(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs()
-}
-
-/// Names both arrangements for reports.
-pub fn arrangement_name(a: Arrangement) -> &'static str {
-    a.name()
 }
