@@ -2,6 +2,7 @@
 //!
 //! A thin entry point: argument parsing and printing live here, the work in the library crates.
 
+mod simulate;
 mod validate;
 
 use std::process::ExitCode;
@@ -28,12 +29,18 @@ enum Command {
     /// thickness 1). Table 5: contact stiffness (N/m) and bond strength (N) from E (GPa),
     /// ν and strength (MPa) at R = 0.35 mm, t = 50 mm.
     Validate(validate::ValidateArgs),
+    /// Simulate a DC(T) or SE(B) scene quasi-statically under CMOD control.
+    ///
+    /// Prints the peak force (N), CMOD at peak (mm), the ASTM D7313 fracture energy and the
+    /// work of fracture (J/m²), and the energy balance; `--json` adds the curves.
+    Simulate(simulate::SimulateArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Validate(args) => validate::run(&args),
+        Command::Simulate(args) => simulate::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

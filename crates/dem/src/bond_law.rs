@@ -142,6 +142,25 @@ impl CohesiveLaw {
         })
     }
 
+    /// Stiffness k (N/m).
+    pub fn stiffness_n_per_m(&self) -> f64 {
+        self.stiffness_n_per_m
+    }
+
+    /// Strength S (N).
+    pub fn strength_n(&self) -> f64 {
+        self.strength_n
+    }
+
+    /// Secant stiffness over k at this history: 1 while elastic, 0 once failed.
+    pub fn secant_ratio(&self, state: BondState) -> f64 {
+        let max = state.max_opening_m;
+        if max <= self.elastic_limit_m {
+            return 1.0;
+        }
+        self.envelope_n(max) / (self.stiffness_n_per_m * max)
+    }
+
     /// Opening at which the bond has fully failed (m).
     pub fn failure_opening_m(&self) -> f64 {
         self.failure_opening_m

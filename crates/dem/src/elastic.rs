@@ -13,10 +13,11 @@ use crate::error::{DemError, require_non_negative, require_positive};
 const SQRT_3: f64 = 1.732_050_807_568_877_2;
 
 /// Two-dimensional idealisation.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum Plane {
     /// Plane strain, eqs. (5)–(6): ν ≤ 1/4.
+    #[default]
     Strain,
     /// Plane stress, eqs. (7)–(8): ν ≤ 1/3.
     Stress,

@@ -33,6 +33,19 @@ pub enum DemError {
         /// Solver detail.
         detail: String,
     },
+    /// A load step did not converge even at the smallest step size.
+    #[error(
+        "step {step} (CMOD {cmod_mm:.4} mm) did not converge: residual force {residual_n:.3e} N \
+         at the smallest step; the response may snap back here"
+    )]
+    NoConvergence {
+        /// Step number.
+        step: usize,
+        /// Target CMOD (mm).
+        cmod_mm: f64,
+        /// Largest residual force at the last iterate (N).
+        residual_n: f64,
+    },
     /// The solve produced a non-finite value.
     #[error("the solution is not finite at degree of freedom {dof}")]
     NonFinite {

@@ -9,19 +9,31 @@
 //!
 //! Stages, one module each:
 //! - [`bond_law`]: cohesive softening laws of a bond (linear, bilinear with a kink, exponential);
+//! - [`cohesive`]: mixed-mode cohesive bonds (one damage for opening and sliding);
+//! - [`contact`]: unilateral frictional contact (slip model);
+//! - [`element`]: the nonlinear elements (cohesive bonds, contacts);
 //! - [`elastic`]: continuum ↔ spring constants, eqs. (5)–(8), and bond strength;
 //! - [`model`]: particles and bonds (the assembly);
 //! - [`kinematics`]: relative displacement of a bond and its generalised forces;
 //! - [`constraints`]: fixed, prescribed and tied degrees of freedom;
-//! - [`linear`]: sparse assembly and the direct linear static solve (faer).
+//! - [`dofs`]: global DOFs ↔ unknowns of a constrained solve;
+//! - [`factor`]: sparse Cholesky with a reusable symbolic analysis (faer);
+//! - [`linear`]: sparse assembly and the direct linear static solve;
+//! - [`quasi_static`]: CMOD-controlled nonlinear equilibrium with energy bookkeeping.
 
 pub mod bond_law;
+pub mod cohesive;
 pub mod constraints;
+pub mod contact;
+pub mod dofs;
 pub mod elastic;
+pub mod element;
 pub mod error;
+pub mod factor;
 pub mod kinematics;
 pub mod linear;
 pub mod model;
+pub mod quasi_static;
 
 pub use constraints::{Constraints, Dof};
 pub use elastic::{ElasticProperties, Plane, SpringStiffness};

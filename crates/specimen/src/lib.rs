@@ -1,11 +1,22 @@
-//! Specimens, particle packings and the seed paper's validation scenes.
+//! Specimens, particle packings, scenes and the seed paper's validation scenes.
 //!
+//! - [`scene`]: the JSON scene (specimen, packing, material, region, loading, solver);
 //! - [`packing`]: horizontal and vertical triangular arrangements (seed Fig. 4), filling a
 //!   rectangle or any region given by a predicate, bonded at the initial contact distance;
+//! - [`fracture`]: the micro ↔ macro rule for bond strength and work to failure;
+//! - [`build`], [`dct`], [`seb`]: the DC(T) (ASTM D7313) and SE(B) models;
+//! - [`simulate`]: a forward run and its summary;
 //! - [`validation`]: uniform axial compression (Tables 1–2), the cantilever (Tables 3–4) and the
 //!   contact properties of Table 5.
 
+pub mod build;
+pub mod dct;
+pub mod fracture;
 pub mod packing;
+pub mod scene;
+pub mod seb;
+pub mod simulate;
 pub mod validation;
 
 pub use packing::{Arrangement, Lattice, LineSpec, Rect};
+pub use scene::{Scene, SceneError};

@@ -144,6 +144,19 @@ pub fn fill_region(
     bounds: Rect,
     inside: impl Fn(f64, f64) -> bool,
 ) -> Result<Particles, DemError> {
+    let anchor = [bounds.x_min_m + radius_m, bounds.y_min_m + radius_m];
+    fill_region_anchored(arrangement, radius_m, bounds, anchor, inside)
+}
+
+/// As [`fill_region`], with a particle centre at `anchor` (x, y in m) and the lattice
+/// extended from there in both directions over `bounds`.
+pub fn fill_region_anchored(
+    arrangement: Arrangement,
+    radius_m: f64,
+    bounds: Rect,
+    anchor: [f64; 2],
+    inside: impl Fn(f64, f64) -> bool,
+) -> Result<Particles, DemError> {
     require_positive("packing.radius", radius_m)?;
     let w = bounds.x_max_m - bounds.x_min_m;
     let h = bounds.y_max_m - bounds.y_min_m;
@@ -154,18 +167,26 @@ pub fn fill_region(
         ));
     }
     let d = 2.0 * radius_m;
-    let (along_len, across_len) = arrangement.along_across(w, h);
-    let lines = (across_len / (LINE_SPACING * d)).floor() as usize + 1;
-    let per_line = (along_len / d).floor() as usize + 2;
+    let s = LINE_SPACING * d;
+    let (a0, c0) = arrangement.along_across(anchor[0], anchor[1]);
+    let (lo_along, lo_across) = arrangement.along_across(bounds.x_min_m, bounds.y_min_m);
+    let (hi_along, hi_across) = arrangement.along_across(bounds.x_max_m, bounds.y_max_m);
+    let k_lo = ((lo_across - c0) / s).floor() as i64;
+    let k_hi = ((hi_across - c0) / s).ceil() as i64;
+    let m_lo = ((lo_along - a0) / d).floor() as i64 - 1;
+    let m_hi = ((hi_along - a0) / d).ceil() as i64 + 1;
     let mut p = Particles::default();
-    for k in 0..lines {
-        let across = radius_m + k as f64 * LINE_SPACING * d;
-        let shift = if k % 2 == 1 { 0.5 * d } else { 0.0 };
-        for m in 0..per_line {
-            let along = radius_m + shift + m as f64 * d;
-            let (dx, dy) = arrangement.to_xy(along, across);
-            let (x, y) = (bounds.x_min_m + dx, bounds.y_min_m + dy);
-            if x <= bounds.x_max_m && y <= bounds.y_max_m && inside(x, y) {
+    for k in k_lo..=k_hi {
+        let across = c0 + k as f64 * s;
+        let shift = if k.rem_euclid(2) == 1 { 0.5 * d } else { 0.0 };
+        for m in m_lo..=m_hi {
+            let along = a0 + shift + m as f64 * d;
+            let (x, y) = arrangement.to_xy(along, across);
+            let in_box = x >= bounds.x_min_m
+                && x <= bounds.x_max_m
+                && y >= bounds.y_min_m
+                && y <= bounds.y_max_m;
+            if in_box && inside(x, y) {
                 p.push(x, y, radius_m);
             }
         }

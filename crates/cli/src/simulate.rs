@@ -1,0 +1,127 @@
+//! `fracfit simulate SCENE.json`: a forward run of a DC(T) or SE(B) scene.
+
+use std::io::Write;
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::Args;
+use fracfit_dem::quasi_static::Progress;
+use fracfit_specimen::Scene;
+use fracfit_specimen::simulate::{Summary, simulate};
+
+/// Arguments of `simulate`.
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// Scene file (JSON). Every field, unit and default is in the README.
+    pub scene: PathBuf,
+    /// Override a field, e.g. `--set packing.radius_mm=1.0` (repeatable).
+    #[arg(long = "set", value_name = "DOTTED.PATH=VALUE")]
+    pub set: Vec<String>,
+    /// Print the whole summary as JSON on stdout (with the curves).
+    #[arg(long)]
+    pub json: bool,
+    /// Write the force–CMOD curve as CSV (`cmod_mm,force_n`).
+    #[arg(long, value_name = "FILE.csv")]
+    pub curve_out: Option<PathBuf>,
+    /// No progress on stderr.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Reads and parses a scene file with overrides.
+pub fn load_scene(path: &PathBuf, set: &[String]) -> anyhow::Result<Scene> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read the scene file {}", path.display()))?;
+    Ok(Scene::parse(&text, set)?)
+}
+
+/// Runs the command.
+pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
+    let scene = load_scene(&args.scene, &args.set)?;
+    let mut last_shown = -1.0;
+    let quiet = args.quiet;
+    let mut progress = |p: &Progress| {
+        if quiet || p.fraction < last_shown + 0.02 {
+            return;
+        }
+        last_shown = p.fraction;
+        eprint!(
+            "\rsimulate: {:5.1}%  step {:5}  CMOD {:7.4} mm  force {:8.1} N   ",
+            100.0 * p.fraction,
+            p.step,
+            1e3 * p.record.cmod_m,
+            p.record.force_n
+        );
+        let _ = std::io::stderr().flush();
+    };
+    let sim = simulate(&scene, &mut progress)?;
+    if !quiet {
+        eprintln!();
+    }
+    if let Some(path) = &args.curve_out {
+        write_curve(path, &sim.summary)?;
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&sim.summary)?);
+    } else {
+        print_table(&sim.summary);
+    }
+    Ok(())
+}
+
+fn write_curve(path: &PathBuf, s: &Summary) -> anyhow::Result<()> {
+    let mut out = String::from("cmod_mm,force_n\n");
+    for [c, f] in &s.curve {
+        out.push_str(&format!("{c:.6},{f:.4}\n"));
+    }
+    std::fs::write(path, out).with_context(|| format!("cannot write {}", path.display()))
+}
+
+fn print_table(s: &Summary) {
+    let rows = [
+        ("specimen", s.specimen.clone()),
+        ("solver", s.solver.clone()),
+        ("fracture region", s.fracture_region.clone()),
+        (
+            "packing",
+            format!("{}, R = {} mm", s.arrangement, s.radius_mm),
+        ),
+        ("particles", s.particles.to_string()),
+        (
+            "bonds (cohesive)",
+            format!("{} ({})", s.bonds, s.cohesive_bonds),
+        ),
+        ("failed bonds", s.failed_bonds.to_string()),
+        ("peak force", format!("{:.1} N", s.peak_force_n)),
+        ("CMOD at peak", format!("{:.4} mm", s.cmod_at_peak_mm)),
+        (
+            "final CMOD",
+            format!("{:.4} mm ({:.1} N)", s.final_cmod_mm, s.final_force_n),
+        ),
+        (
+            "Gf, ASTM (area P–CMOD)",
+            format!("{:.1} J/m²", s.fracture_energy_astm_j_m2),
+        ),
+        (
+            "work of fracture (P–load point)",
+            format!("{:.1} J/m²", s.work_of_fracture_j_m2),
+        ),
+        (
+            "input Gf",
+            format!("{:.1} J/m²", s.input_fracture_energy_j_m2),
+        ),
+        (
+            "energy balance error (max)",
+            format!("{:.3} %", 100.0 * s.energy_balance_error),
+        ),
+        (
+            "steps / iterations / factorisations",
+            format!("{} / {} / {}", s.steps, s.iterations, s.factorisations),
+        ),
+        ("stopped", s.stop_reason.clone()),
+        ("wall time", format!("{:.2} s", s.wall_s)),
+    ];
+    for (k, v) in rows {
+        println!("{k:<34} {v}");
+    }
+}

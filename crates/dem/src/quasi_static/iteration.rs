@@ -1,0 +1,177 @@
+//! One load step under CMOD control: find displacements x and the load P with
+//! f_int(x) = P·e and g·x = CMOD target.
+//!
+//! Each iteration linearises with the secant matrix K (positive definite through softening)
+//! and borders it with the constraint (bordering algorithm, two solves with one factor):
+//! K a = r, K b = e, ΔP = (c* − g·x − g·a)/(g·b), Δx = a + ΔP·b.
+
+use super::anderson::Anderson;
+use super::system::{Evaluation, System};
+use crate::element::ElementState;
+use crate::error::DemError;
+use crate::factor::Factor;
+
+/// The linear CMOD functional in unknown space: CMOD = g·x + offset.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GaugeVector {
+    /// Coefficients on the unknowns.
+    pub g: Vec<f64>,
+    /// Contribution of prescribed DOFs (m).
+    pub offset_m: f64,
+}
+
+impl GaugeVector {
+    /// CMOD at unknowns `x` (m).
+    pub fn value(&self, x: &[f64]) -> f64 {
+        self.offset_m + dot(&self.g, x)
+    }
+}
+
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+fn max_abs(v: &[f64]) -> f64 {
+    v.iter().fold(0.0, |m, x| m.max(x.abs()))
+}
+
+/// What one step needs.
+#[derive(Debug)]
+pub struct StepInput<'s> {
+    /// Target CMOD (m).
+    pub target_m: f64,
+    /// Start values of the unknowns (a predictor).
+    pub x: Vec<f64>,
+    /// Start value of the load (N).
+    pub load_n: f64,
+    /// Committed element states from the last converged step.
+    pub committed: &'s [ElementState],
+    /// Force residual tolerance (N).
+    pub tolerance_n: f64,
+    /// Iteration limit.
+    pub max_iterations: usize,
+}
+
+/// A converged step.
+#[derive(Debug, Clone)]
+pub struct StepOutput {
+    /// Unknowns.
+    pub x: Vec<f64>,
+    /// Load on the load group (N).
+    pub load_n: f64,
+    /// Evaluation at the solution (the states to commit).
+    pub eval: Evaluation,
+    /// Iterations used.
+    pub iterations: usize,
+}
+
+/// Why a step did not converge.
+#[derive(Debug, Clone)]
+pub enum StepFailure {
+    /// Ran out of iterations with this residual (N).
+    NotConverged {
+        /// Largest residual force at the last iterate (N).
+        residual_n: f64,
+    },
+    /// A hard error (singular matrix, non-finite value).
+    Error(DemError),
+}
+
+/// The iteration matrix's factor and K⁻¹e, kept across iterations and steps. Damage only
+/// grows, so an older secant matrix is stiffer than the current one and the iteration with it
+/// still converges (Anderson acceleration makes up the speed); it is refactored when a step
+/// struggles.
+#[derive(Debug, Default)]
+pub struct FactorCache {
+    factor: Option<(Factor, Vec<f64>)>,
+    /// Factorisations made.
+    pub factorisations: usize,
+    /// Set to refactor before the next iteration.
+    pub stale: bool,
+}
+
+/// Iterations with one factor before a step refactors and restarts the acceleration.
+const ITERATIONS_PER_FACTOR: usize = 12;
+
+/// Steps of history for Anderson acceleration.
+const ANDERSON_DEPTH: usize = 6;
+
+/// Solves one step.
+pub fn solve_step(
+    system: &System<'_>,
+    load_unknown: usize,
+    gauge: &GaugeVector,
+    input: StepInput<'_>,
+    cache: &mut FactorCache,
+) -> Result<StepOutput, StepFailure> {
+    let StepInput {
+        target_m,
+        mut x,
+        load_n: mut p,
+        committed,
+        tolerance_n,
+        max_iterations,
+    } = input;
+    let n = x.len();
+    let mut residual_n = f64::INFINITY;
+    let mut aa = Anderson::new(ANDERSON_DEPTH);
+    let mut since_factor = 0;
+    for it in 0..=max_iterations {
+        let u = system.map().expand(&x);
+        let eval = system.evaluate(&u, committed);
+        let mut r: Vec<f64> = eval.force.iter().map(|f| -f).collect();
+        r[load_unknown] += p;
+        residual_n = max_abs(&r);
+        if !residual_n.is_finite() || !p.is_finite() {
+            return Err(StepFailure::NotConverged { residual_n });
+        }
+        let gap_m = target_m - gauge.value(&x);
+        if it > 0 && residual_n <= tolerance_n && gap_m.abs() <= 1e-9 * target_m.abs().max(1e-9) {
+            return Ok(StepOutput {
+                x,
+                load_n: p,
+                eval,
+                iterations: it,
+            });
+        }
+        if it == max_iterations {
+            break;
+        }
+        if cache.factor.is_none() || cache.stale || since_factor == ITERATIONS_PER_FACTOR {
+            let factor = system.factor(&eval.responses).map_err(StepFailure::Error)?;
+            let mut e = vec![0.0; n];
+            e[load_unknown] = 1.0;
+            let mut cols = [e];
+            factor.solve(&mut cols);
+            let [b] = cols;
+            cache.factor = Some((factor, b));
+            cache.factorisations += 1;
+            cache.stale = false;
+            since_factor = 0;
+            aa.clear();
+        }
+        since_factor += 1;
+        let Some((factor, b)) = cache.factor.as_ref() else {
+            return Err(StepFailure::NotConverged { residual_n });
+        };
+        let mut cols = [r];
+        factor.solve(&mut cols);
+        let [a] = cols;
+        let gb = dot(&gauge.g, b);
+        if gb.abs() <= f64::MIN_POSITIVE || !gb.is_finite() {
+            return Err(StepFailure::Error(DemError::SingularSystem {
+                detail: "the CMOD gauge does not respond to the load".into(),
+            }));
+        }
+        let dp = (gap_m - dot(&gauge.g, &a)) / gb;
+        // Fixed-point map on z = (x, P): G(z) = z + Δz.
+        let mut f: Vec<f64> = a.iter().zip(b).map(|(ak, bk)| ak + dp * bk).collect();
+        f.push(dp);
+        let mut g: Vec<f64> = x.iter().zip(&f).map(|(xk, fk)| xk + fk).collect();
+        g.push(p + dp);
+        let mut z = aa.next(g, f);
+        p = z.pop().unwrap_or(p);
+        x = z;
+    }
+    Err(StepFailure::NotConverged { residual_n })
+}

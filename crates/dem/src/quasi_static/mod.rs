@@ -1,0 +1,385 @@
+//! Quasi-static implicit solver under CMOD control (DESIGN §3, level 2).
+//!
+//! Stages, one module each: [`system`] (forces and the iteration matrix), [`iteration`] (one
+//! CMOD step by a bordered secant iteration), and this driver (adaptive steps, energy, stop).
+//!
+//! Energy at every step: the external work W = ∫P dΔ (trapezoidal, P the load on the load
+//! group and Δ its displacement) must equal the stored elastic energy plus the energy
+//! dissipated by bond damage and by friction; the relative imbalance is recorded.
+
+pub mod anderson;
+pub mod iteration;
+pub mod system;
+
+use crate::DOFS_PER_PARTICLE;
+use crate::constraints::{Component, Constraints, GroupId};
+use crate::dofs::Slot;
+use crate::element::{Element, ElementState};
+use crate::error::DemError;
+use crate::model::Assembly;
+use iteration::{FactorCache, GaugeVector, StepFailure, StepInput, solve_step};
+use system::System;
+
+/// One term of the CMOD gauge: `coefficient` × displacement of a particle's DOF.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GaugeTerm {
+    /// Particle index.
+    pub particle: usize,
+    /// Which DOF.
+    pub component: Component,
+    /// Coefficient (–).
+    pub coefficient: f64,
+}
+
+/// A loaded specimen: what to solve.
+#[derive(Debug, Clone, Copy)]
+pub struct Problem<'a> {
+    /// Particles (rigid bodies included) and elastic bonds.
+    pub assembly: &'a Assembly,
+    /// Cohesive bonds and contacts.
+    pub elements: &'a [Element],
+    /// Supports and ties, including the load group.
+    pub constraints: &'a Constraints,
+    /// The group the load P acts on; its displacement is the load-point displacement.
+    pub load_group: GroupId,
+    /// CMOD = Σ coefficient·u over these terms.
+    pub gauge: &'a [GaugeTerm],
+}
+
+/// Step control and stopping.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Settings {
+    /// First CMOD increment (m).
+    pub initial_step_m: f64,
+    /// Smallest increment before giving up (m).
+    pub min_step_m: f64,
+    /// Largest increment (m).
+    pub max_step_m: f64,
+    /// Stop at this CMOD (m).
+    pub max_cmod_m: f64,
+    /// Stop once the force falls below this after the peak (N).
+    pub stop_force_n: f64,
+    /// Force residual tolerance (N).
+    pub tolerance_n: f64,
+    /// Iterations per step before the step is cut.
+    pub max_iterations: usize,
+    /// Largest change of force per step, as a fraction of the peak so far.
+    pub max_force_change: f64,
+    /// Safety cap on the number of steps.
+    pub max_steps: usize,
+}
+
+impl Settings {
+    /// Checks the settings, naming the field.
+    pub fn validate(&self) -> Result<(), DemError> {
+        use crate::error::require_positive;
+        require_positive("loading.initial_step", self.initial_step_m)?;
+        require_positive("loading.min_step", self.min_step_m)?;
+        require_positive("loading.max_step", self.max_step_m)?;
+        require_positive("loading.max_cmod", self.max_cmod_m)?;
+        require_positive("loading.stop_force", self.stop_force_n)?;
+        require_positive("solver.tolerance", self.tolerance_n)?;
+        require_positive("solver.max_force_change", self.max_force_change)?;
+        if self.max_iterations == 0 || self.max_steps == 0 {
+            return Err(DemError::invalid(
+                "solver.max_iterations",
+                "must be at least 1",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// One converged step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Record {
+    /// CMOD (m).
+    pub cmod_m: f64,
+    /// Load (N).
+    pub force_n: f64,
+    /// Load-point displacement (m).
+    pub load_point_m: f64,
+    /// External work so far (J).
+    pub external_work_j: f64,
+    /// Elastic energy stored (J).
+    pub stored_j: f64,
+    /// Energy dissipated by bond damage (J).
+    pub dissipated_j: f64,
+    /// Energy dissipated by friction (J).
+    pub friction_j: f64,
+    /// Failed bonds.
+    pub failed_bonds: usize,
+    /// Iterations of this step.
+    pub iterations: usize,
+}
+
+impl Record {
+    /// |W − (stored + dissipated + friction)| / max(|W|, stored + dissipated + friction),
+    /// 0 before any energy is in the system.
+    pub fn energy_balance_error(&self) -> f64 {
+        let inside = self.stored_j + self.dissipated_j + self.friction_j;
+        let scale = self.external_work_j.abs().max(inside);
+        if scale <= 0.0 {
+            return 0.0;
+        }
+        (self.external_work_j - inside).abs() / scale
+    }
+}
+
+/// Why the run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StopReason {
+    /// The force fell below the stop force after the peak.
+    StopForce,
+    /// CMOD reached its maximum.
+    MaxCmod,
+    /// The step cap was reached.
+    MaxSteps,
+}
+
+/// A finished run.
+#[derive(Debug, Clone)]
+pub struct Run {
+    /// Step records, starting with the unloaded state.
+    pub records: Vec<Record>,
+    /// Total iterations.
+    pub iterations: usize,
+    /// Factorisations of the iteration matrix.
+    pub factorisations: usize,
+    /// Why it stopped.
+    pub stop: StopReason,
+    /// Final element states.
+    pub states: Vec<ElementState>,
+    /// Final global displacements.
+    pub displacement: Vec<f64>,
+    /// Unknowns solved for.
+    pub unknowns: usize,
+}
+
+/// Progress after each step, for a caller that reports it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progress {
+    /// Steps done.
+    pub step: usize,
+    /// Fraction of the way to the maximum CMOD or past the peak to the stop force, 0–1.
+    pub fraction: f64,
+    /// The last record.
+    pub record: Record,
+}
+
+fn gauge_vector(system: &System<'_>, gauge: &[GaugeTerm]) -> Result<GaugeVector, DemError> {
+    let mut g = vec![0.0; system.map().unknowns()];
+    let mut offset_m = 0.0;
+    for t in gauge {
+        let k = DOFS_PER_PARTICLE * t.particle + t.component as usize;
+        match system.map().slots().get(k) {
+            Some(Slot::Unknown(r, f)) => g[*r] += t.coefficient * f,
+            Some(Slot::Known(v)) => offset_m += t.coefficient * v,
+            None => {
+                return Err(DemError::ParticleIndex {
+                    field: "gauge".into(),
+                    index: t.particle,
+                    count: system.map().slots().len() / DOFS_PER_PARTICLE,
+                });
+            }
+        }
+    }
+    if g.iter().all(|v| *v == 0.0) {
+        return Err(DemError::invalid(
+            "gauge",
+            "the CMOD gauge has no free degree of freedom",
+        ));
+    }
+    Ok(GaugeVector { g, offset_m })
+}
+
+/// Where a step ended.
+#[derive(Debug, Clone, Copy)]
+struct Point {
+    cmod_m: f64,
+    load_point_m: f64,
+}
+
+/// State carried between steps.
+struct Track {
+    x: Vec<f64>,
+    load_n: f64,
+    dx: Vec<f64>,
+    dp: f64,
+    last_step_m: f64,
+    states: Vec<ElementState>,
+}
+
+/// Runs the CMOD-controlled quasi-static analysis.
+pub fn run(
+    problem: &Problem<'_>,
+    settings: &Settings,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Run, DemError> {
+    settings.validate()?;
+    // Sequential factorisations: at these sizes threads cost more than they give, and the
+    // service runs one scene per worker thread.
+    faer::set_global_parallelism(faer::Par::Seq);
+    let system = System::new(problem.assembly, problem.elements, problem.constraints)?;
+    let load_unknown = system
+        .map()
+        .group_unknown(problem.load_group)
+        .ok_or_else(|| DemError::invalid("load_group", "no DOF is tied to the load group"))?;
+    let gauge = gauge_vector(&system, problem.gauge)?;
+    let n = system.map().unknowns();
+    let mut track = Track {
+        x: vec![0.0; n],
+        load_n: 0.0,
+        dx: vec![0.0; n],
+        dp: 0.0,
+        last_step_m: settings.initial_step_m,
+        states: problem
+            .elements
+            .iter()
+            .map(Element::initial_state)
+            .collect(),
+    };
+    let mut records = vec![Record::default()];
+    let mut h = settings.initial_step_m;
+    let mut total_iterations = 0;
+    let mut peak_n: f64 = 0.0;
+    let mut cache = FactorCache::default();
+    let stop = loop {
+        let last = records[records.len() - 1];
+        if last.cmod_m >= settings.max_cmod_m * (1.0 - 1e-12) {
+            break StopReason::MaxCmod;
+        }
+        if records.len() > settings.max_steps {
+            break StopReason::MaxSteps;
+        }
+        let step = h.min(settings.max_cmod_m - last.cmod_m);
+        let ratio = step / track.last_step_m;
+        let input = StepInput {
+            target_m: last.cmod_m + step,
+            x: track
+                .x
+                .iter()
+                .zip(&track.dx)
+                .map(|(x, d)| x + ratio * d)
+                .collect(),
+            load_n: track.load_n + ratio * track.dp,
+            committed: &track.states,
+            tolerance_n: settings.tolerance_n,
+            max_iterations: settings.max_iterations,
+        };
+        let out = match solve_step(&system, load_unknown, &gauge, input, &mut cache) {
+            Ok(out) => out,
+            Err(StepFailure::Error(e)) => return Err(e),
+            Err(StepFailure::NotConverged { residual_n }) => {
+                h *= 0.5;
+                cache.stale = true;
+                if h < settings.min_step_m {
+                    return Err(DemError::NoConvergence {
+                        step: records.len(),
+                        cmod_mm: 1e3 * (last.cmod_m + step),
+                        residual_n,
+                    });
+                }
+                continue;
+            }
+        };
+        // A sudden drop of force (a brittle burst of bond failures) is retaken in smaller
+        // steps, so the curve and the work integral follow it.
+        let drop_n = track.load_n - out.load_n;
+        if drop_n > 2.0 * settings.max_force_change * peak_n && step > 4.0 * settings.min_step_m {
+            h = 0.5 * step;
+            continue;
+        }
+        total_iterations += out.iterations;
+        // A step that needed many iterations refactors before the next one.
+        cache.stale = out.iterations > 6;
+        // With no force on it the load body has lost contact and its position means nothing.
+        let load_point_m = if out.load_n > 0.0 {
+            out.x[load_unknown]
+        } else {
+            last.load_point_m
+        };
+        let at = Point {
+            cmod_m: last.cmod_m + step,
+            load_point_m,
+        };
+        let record = commit(problem, &out, &last, at);
+        if let Some(dof) = out.x.iter().position(|v| !v.is_finite()) {
+            return Err(DemError::NonFinite { dof });
+        }
+        track.dx = out.x.iter().zip(&track.x).map(|(a, b)| a - b).collect();
+        track.dp = out.load_n - track.load_n;
+        track.x = out.x;
+        track.load_n = out.load_n;
+        track.last_step_m = step;
+        track.states = out.eval.states;
+        peak_n = peak_n.max(record.force_n);
+        h = next_step(settings, step, out.iterations, track.dp.abs(), peak_n);
+        records.push(record);
+        let past_peak = peak_n > settings.stop_force_n && record.force_n < peak_n;
+        let fraction = if past_peak {
+            let f = (peak_n - record.force_n) / (peak_n - settings.stop_force_n);
+            f.max(record.cmod_m / settings.max_cmod_m)
+        } else {
+            record.cmod_m / settings.max_cmod_m
+        };
+        progress(&Progress {
+            step: records.len() - 1,
+            fraction: fraction.clamp(0.0, 1.0),
+            record,
+        });
+        if past_peak && record.force_n < settings.stop_force_n {
+            break StopReason::StopForce;
+        }
+    };
+    Ok(Run {
+        records,
+        iterations: total_iterations,
+        factorisations: cache.factorisations,
+        stop,
+        displacement: system.map().expand(&track.x),
+        states: track.states,
+        unknowns: n,
+    })
+}
+
+fn commit(problem: &Problem<'_>, out: &iteration::StepOutput, last: &Record, at: Point) -> Record {
+    let Point {
+        cmod_m,
+        load_point_m,
+    } = at;
+    let states = &out.eval.states;
+    let mut dissipated_j = 0.0;
+    let mut friction_j = 0.0;
+    let mut failed_bonds = 0;
+    for (e, s) in problem.elements.iter().zip(states) {
+        dissipated_j += e.dissipated_j(s);
+        friction_j += Element::friction_j(s);
+        failed_bonds += usize::from(e.is_failed(s));
+    }
+    let work = 0.5 * (last.force_n + out.load_n) * (load_point_m - last.load_point_m);
+    Record {
+        cmod_m,
+        force_n: out.load_n,
+        load_point_m,
+        external_work_j: last.external_work_j + work,
+        stored_j: out.eval.stored_j,
+        dissipated_j,
+        friction_j,
+        failed_bonds,
+        iterations: out.iterations,
+    }
+}
+
+fn next_step(settings: &Settings, step: f64, iterations: usize, dp: f64, peak_n: f64) -> f64 {
+    let mut factor: f64 = match iterations {
+        0..=6 => 1.5,
+        7..=15 => 1.0,
+        _ => 0.6,
+    };
+    let allowed = settings.max_force_change * peak_n;
+    if dp > 0.0 && allowed > 0.0 {
+        factor = factor.min(allowed / dp);
+    }
+    (step * factor.clamp(0.25, 2.0)).clamp(settings.min_step_m, settings.max_step_m)
+}

@@ -1,0 +1,320 @@
+//! What the DC(T) and SE(B) builders share: the crack line, the notch, bond classification,
+//! rigid bodies seated on the specimen, and the finished model.
+
+use fracfit_dem::constraints::{Component, GroupId};
+use fracfit_dem::contact::FrictionalContact;
+use fracfit_dem::element::{Element, ElementLaw};
+use fracfit_dem::kinematics::BondGeometry;
+use fracfit_dem::quasi_static::GaugeTerm;
+use fracfit_dem::{Assembly, Bond, Constraints, DemError, Particles, SpringStiffness};
+
+use crate::fracture::FractureInputs;
+use crate::packing::{Arrangement, CONTACT_TOLERANCE, LINE_SPACING, touching_pairs};
+use crate::scene::{FractureRegion, Scene, SceneError, mm};
+
+/// The straight crack path: the line where `normal`-coordinate = `offset_m`, notched from
+/// `notch_from_m` to `tip_m` along it and ligament from `tip_m` to `end_m`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CrackLine {
+    /// Crack normal, an axis: [0, 1] (crack along x) or [1, 0] (crack along y).
+    pub normal: [f64; 2],
+    /// Position of the line along the normal (m).
+    pub offset_m: f64,
+    /// Notch tip, along the line (m).
+    pub tip_m: f64,
+    /// End of the ligament, along the line (m).
+    pub end_m: f64,
+    /// Notch width (m).
+    pub notch_width_m: f64,
+}
+
+impl CrackLine {
+    fn across(&self, x: f64, y: f64) -> f64 {
+        self.normal[0] * x + self.normal[1] * y - self.offset_m
+    }
+
+    fn along(&self, x: f64, y: f64) -> f64 {
+        self.normal[1] * x + self.normal[0] * y
+    }
+
+    /// True if (x, y) lies in the notch slot.
+    pub fn in_notch(&self, x: f64, y: f64) -> bool {
+        self.along(x, y) < self.tip_m && self.across(x, y).abs() < 0.5 * self.notch_width_m
+    }
+
+    /// Ligament length (m).
+    pub fn ligament_m(&self) -> f64 {
+        self.end_m - self.tip_m
+    }
+
+    /// A lattice anchor putting the crack line midway between particles: between two lines
+    /// when the crack runs along them, between two particles of a line otherwise.
+    pub fn anchor(&self, arrangement: Arrangement, radius_m: f64, along_m: f64) -> [f64; 2] {
+        let d = 2.0 * radius_m;
+        let crack_along_x = self.normal[1] != 0.0;
+        let lines_along_x = arrangement == Arrangement::Horizontal;
+        let shift = if crack_along_x == lines_along_x {
+            0.5 * LINE_SPACING * d
+        } else {
+            0.25 * d
+        };
+        let c = self.offset_m + shift;
+        if crack_along_x {
+            [along_m, c]
+        } else {
+            [c, along_m]
+        }
+    }
+}
+
+/// How a particle pair is bonded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    Elastic,
+    Cohesive,
+    Cut,
+}
+
+/// The bonds of a packing: elastic bonds, cohesive elements, and the count of each.
+#[derive(Debug, Clone)]
+pub struct Bonds {
+    /// Elastic bonds.
+    pub elastic: Vec<Bond>,
+    /// Cohesive elements.
+    pub cohesive: Vec<Element>,
+    /// Largest bond strength (N).
+    pub max_strength_n: f64,
+}
+
+/// Bonds every touching pair: cut across the notch, cohesive per the region, else elastic.
+pub fn bond_packing(
+    particles: &Particles,
+    crack: &CrackLine,
+    region: FractureRegion,
+    arrangement: Arrangement,
+    rule: &FractureInputs,
+) -> Result<Bonds, SceneError> {
+    let max_strength_n = rule.max_bond_strength_n(arrangement, crack.normal);
+    let mut out = Bonds {
+        elastic: Vec::new(),
+        cohesive: Vec::new(),
+        max_strength_n,
+    };
+    let pairs = touching_pairs(particles, CONTACT_TOLERANCE);
+    let kinds: Vec<(Kind, bool)> = pairs
+        .iter()
+        .map(|&(i, j)| {
+            let (xi, yi, xj, yj) = (
+                particles.x_m[i],
+                particles.y_m[i],
+                particles.x_m[j],
+                particles.y_m[j],
+            );
+            let crosses = crack.across(xi, yi) * crack.across(xj, yj) < 0.0;
+            let mid = crack.along(0.5 * (xi + xj), 0.5 * (yi + yj));
+            let kind = match (crosses, region) {
+                (true, _) if mid < crack.tip_m => Kind::Cut,
+                (true, _) => Kind::Cohesive,
+                (false, FractureRegion::Everywhere) => Kind::Cohesive,
+                (false, FractureRegion::Ligament) => Kind::Elastic,
+            };
+            (kind, crosses && kind == Kind::Cohesive)
+        })
+        .collect();
+    // Ligament: the N bonds across it share its area, so that it dissipates exactly
+    // Gf·t·L; everywhere: W = Gf·t/n_b for the straight crack (module `fracture`).
+    let crossing = kinds.iter().filter(|k| k.1).count();
+    let work_j = match region {
+        FractureRegion::Ligament if crossing > 0 => {
+            rule.fracture_energy_j_m2 * rule.thickness_m * crack.ligament_m() / crossing as f64
+        }
+        _ => rule.work_to_failure_j(arrangement, crack.normal),
+    };
+    for (&(i, j), &(kind, _)) in pairs.iter().zip(&kinds) {
+        let (xi, yi, xj, yj) = (
+            particles.x_m[i],
+            particles.y_m[i],
+            particles.x_m[j],
+            particles.y_m[j],
+        );
+        match kind {
+            Kind::Cut => {}
+            Kind::Elastic => out.elastic.push(Bond {
+                i,
+                j,
+                springs: rule.springs,
+            }),
+            Kind::Cohesive => {
+                let strength_n = match region {
+                    FractureRegion::Ligament => {
+                        let (dx, dy) = (xj - xi, yj - yi);
+                        let cos = (dx * crack.normal[0] + dy * crack.normal[1]) / dx.hypot(dy);
+                        rule.bond_strength_n(cos)
+                    }
+                    FractureRegion::Everywhere => max_strength_n,
+                };
+                let bond = rule.bond(strength_n, work_j)?;
+                out.cohesive.push(Element::between(
+                    particles,
+                    i,
+                    j,
+                    ElementLaw::Cohesive(bond),
+                )?);
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// A rigid disk (pin, roller, loading nose) seated on the specimen: every particle of the
+/// first layer around it starts in contact with zero gap, like a pin that fits its hole.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RigidDisk {
+    /// Centre (m).
+    pub centre_m: [f64; 2],
+    /// Radius (m).
+    pub radius_m: f64,
+    /// Contact law with the specimen (gap 0).
+    pub contact: FrictionalContact,
+}
+
+/// Adds the disk as a particle and returns its index and its contact elements with every
+/// particle whose surface lies within `layer_m` of the disk's and satisfies `accept`.
+pub fn seat(
+    particles: &mut Particles,
+    specimen_count: usize,
+    disk: &RigidDisk,
+    layer_m: f64,
+    accept: impl Fn(f64, f64) -> bool,
+) -> Result<(usize, Vec<Element>), DemError> {
+    let real = specimen_count;
+    let [cx, cy] = disk.centre_m;
+    let mut elements = Vec::new();
+    let index = particles.push(cx, cy, disk.radius_m);
+    for k in 0..real {
+        let (x, y, r) = (particles.x_m[k], particles.y_m[k], particles.radius_m[k]);
+        let dist = (x - cx).hypot(y - cy);
+        let gap = dist - r - disk.radius_m;
+        if gap > layer_m || gap < -r || !accept(x, y) {
+            continue;
+        }
+        // Lever arm on the disk: its centre to the particle's surface.
+        let geometry = BondGeometry::new([cx, cy], [x, y], dist - r, r)
+            .ok_or_else(|| DemError::invalid("specimen", "a particle sits on a pin centre"))?;
+        elements.push(Element {
+            i: index,
+            j: k,
+            geometry,
+            law: ElementLaw::Contact(disk.contact),
+        });
+    }
+    if elements.is_empty() {
+        return Err(DemError::invalid(
+            "specimen",
+            format!("the rigid disk at ({cx:.4}, {cy:.4}) m touches no particle"),
+        ));
+    }
+    Ok((index, elements))
+}
+
+/// Contact of a rigid body with a particle: the particle's own springs, 2× the bond's.
+pub fn rigid_contact(springs: SpringStiffness, friction: f64) -> FrictionalContact {
+    FrictionalContact {
+        kn_n_per_m: 2.0 * springs.kn_n_per_m,
+        ks_n_per_m: 2.0 * springs.ks_n_per_m,
+        friction,
+        gap_m: 0.0,
+    }
+}
+
+/// Index of the particle among the first `count` nearest to (x, y) satisfying `accept`.
+pub fn nearest(
+    particles: &Particles,
+    count: usize,
+    at: [f64; 2],
+    accept: impl Fn(f64, f64) -> bool,
+) -> Option<usize> {
+    (0..count)
+        .filter(|&k| accept(particles.x_m[k], particles.y_m[k]))
+        .min_by(|&a, &b| {
+            let da = (particles.x_m[a] - at[0]).hypot(particles.y_m[a] - at[1]);
+            let db = (particles.x_m[b] - at[0]).hypot(particles.y_m[b] - at[1]);
+            da.total_cmp(&db)
+        })
+}
+
+/// A specimen ready to solve.
+#[derive(Debug, Clone)]
+pub struct Model {
+    /// Particles (the specimen's first, then the rigid bodies) and elastic bonds.
+    pub assembly: Assembly,
+    /// Cohesive bonds and rigid-body contacts.
+    pub elements: Vec<Element>,
+    /// Supports and ties.
+    pub constraints: Constraints,
+    /// Group of the load P.
+    pub load_group: GroupId,
+    /// CMOD gauge.
+    pub gauge: Vec<GaugeTerm>,
+    /// Specimen particles (rigid bodies excluded).
+    pub particles: usize,
+    /// Bonds (elastic and cohesive).
+    pub bonds: usize,
+    /// Cohesive bonds.
+    pub cohesive_bonds: usize,
+    /// The crack line.
+    pub crack: CrackLine,
+    /// Thickness (m).
+    pub thickness_m: f64,
+    /// Largest bond strength (N), the force scale of the tolerance.
+    pub max_strength_n: f64,
+    /// Packing used.
+    pub arrangement: Arrangement,
+}
+
+/// The micro ↔ macro rule's inputs from a scene, for thickness `thickness_m`.
+pub fn fracture_inputs(scene: &Scene, thickness_m: f64) -> Result<FractureInputs, SceneError> {
+    let elastic = scene.material.elastic();
+    Ok(FractureInputs {
+        elastic,
+        plane: scene.plane,
+        strength_pa: scene.material.strength_mpa * 1e6,
+        fracture_energy_j_m2: scene.material.fracture_energy_j_m2,
+        softening: scene.material.softening(),
+        friction: scene.material.friction,
+        radius_m: mm(scene.packing.radius_mm),
+        thickness_m,
+        springs: elastic.springs(scene.plane, thickness_m)?,
+    })
+}
+
+/// With ν at the packing's limit there is no shear spring, so particle rotations carry
+/// nothing and are fixed to keep the matrix regular.
+pub fn fix_rotations_without_shear(
+    constraints: &mut Constraints,
+    springs: SpringStiffness,
+    count: usize,
+) -> Result<(), DemError> {
+    if springs.ks_n_per_m == 0.0 {
+        for k in 0..count {
+            constraints.prescribe(k, Component::Theta, 0.0)?;
+        }
+    }
+    Ok(())
+}
+
+/// CMOD = u(a) − u(b) along `component`.
+pub fn gauge_pair(a: usize, b: usize, component: Component) -> Vec<GaugeTerm> {
+    vec![
+        GaugeTerm {
+            particle: a,
+            component,
+            coefficient: 1.0,
+        },
+        GaugeTerm {
+            particle: b,
+            component,
+            coefficient: -1.0,
+        },
+    ]
+}

@@ -1,0 +1,218 @@
+//! A forward run of a scene: build the specimen, solve it quasi-statically under CMOD control,
+//! and summarise the curve, the fracture energies and the energy balance.
+
+use std::time::Instant;
+
+use fracfit_dem::DemError;
+use fracfit_dem::quasi_static::{self, Progress, Record, Settings, StopReason};
+use serde::Serialize;
+
+use crate::build::Model;
+use crate::scene::{Scene, SceneError, SpecimenSpec, mm};
+
+/// Why a simulation failed.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum SimulateError {
+    /// The scene is invalid.
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    /// The solver failed (no convergence, singular system).
+    #[error("solver: {0}")]
+    Solver(DemError),
+}
+
+/// Energy terms at the end of the run (J).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct EnergySummary {
+    /// External work ∫P dΔ.
+    pub external_work_j: f64,
+    /// Elastic energy stored.
+    pub stored_j: f64,
+    /// Dissipated by bond damage.
+    pub dissipated_j: f64,
+    /// Dissipated by friction.
+    pub friction_j: f64,
+}
+
+/// The JSON summary of `fracfit simulate`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    /// `"dct"` or `"seb"`.
+    pub specimen: String,
+    /// Solver level.
+    pub solver: String,
+    /// Fracture region.
+    pub fracture_region: String,
+    /// Packing arrangement.
+    pub arrangement: String,
+    /// Particle radius (mm).
+    pub radius_mm: f64,
+    /// Specimen particles.
+    pub particles: usize,
+    /// Bonds (elastic and cohesive).
+    pub bonds: usize,
+    /// Cohesive bonds.
+    pub cohesive_bonds: usize,
+    /// Failed bonds at the end.
+    pub failed_bonds: usize,
+    /// Unknowns solved for.
+    pub unknowns: usize,
+    /// Peak force (N).
+    pub peak_force_n: f64,
+    /// CMOD at the peak (mm).
+    pub cmod_at_peak_mm: f64,
+    /// Last CMOD (mm).
+    pub final_cmod_mm: f64,
+    /// Force at the end (N).
+    pub final_force_n: f64,
+    /// ∫P dCMOD over the ligament area (J/m²), the ASTM D7313 figure.
+    pub fracture_energy_astm_j_m2: f64,
+    /// ∫P dΔ over the ligament area (J/m²): the external work per crack area.
+    pub work_of_fracture_j_m2: f64,
+    /// The Gf given (J/m²).
+    pub input_fracture_energy_j_m2: f64,
+    /// Largest relative energy imbalance over the steps.
+    pub energy_balance_error: f64,
+    /// Energy at the end.
+    pub energy: EnergySummary,
+    /// Ligament length (mm).
+    pub ligament_mm: f64,
+    /// Converged steps.
+    pub steps: usize,
+    /// Total iterations.
+    pub iterations: usize,
+    /// Factorisations of the iteration matrix.
+    pub factorisations: usize,
+    /// Why the run stopped.
+    pub stop_reason: String,
+    /// Lab test time at the scene's CMOD rate (s).
+    pub test_duration_s: f64,
+    /// Wall time (s).
+    pub wall_s: f64,
+    /// [[cmod_mm, force_n], ...].
+    pub curve: Vec<[f64; 2]>,
+    /// [[displacement_mm, force_n], ...]: pin opening (DC(T)) or mid-span deflection (SE(B)).
+    pub curve_load_point: Vec<[f64; 2]>,
+}
+
+/// A finished simulation.
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    /// The summary.
+    pub summary: Summary,
+    /// Every step's record.
+    pub records: Vec<Record>,
+}
+
+/// Builds the model of a scene.
+pub fn build(scene: &Scene) -> Result<Model, SceneError> {
+    match &scene.specimen {
+        SpecimenSpec::Dct(g) => crate::dct::build(scene, g),
+        SpecimenSpec::Seb(g) => crate::seb::build(scene, g),
+    }
+}
+
+/// Solver settings from the scene (SI).
+pub fn settings(scene: &Scene, model: &Model) -> Settings {
+    let s = &scene.solver;
+    Settings {
+        initial_step_m: mm(s.initial_step_mm),
+        min_step_m: mm(s.min_step_mm),
+        max_step_m: mm(s.max_step_mm),
+        max_cmod_m: mm(scene.loading.max_cmod_mm),
+        stop_force_n: scene.loading.stop_force_kn * 1e3,
+        tolerance_n: s.tolerance * model.max_strength_n,
+        max_iterations: s.max_iterations,
+        max_force_change: s.max_force_change,
+        max_steps: s.max_steps,
+    }
+}
+
+/// Trapezoidal ∫y dx over (x, y) pairs.
+pub fn area(points: impl Iterator<Item = (f64, f64)>) -> f64 {
+    let mut total = 0.0;
+    let mut last: Option<(f64, f64)> = None;
+    for (x, y) in points {
+        if let Some((x0, y0)) = last {
+            total += 0.5 * (y + y0) * (x - x0);
+        }
+        last = Some((x, y));
+    }
+    total
+}
+
+/// Runs a scene; `progress` hears after every step.
+pub fn simulate(
+    scene: &Scene,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Simulation, SimulateError> {
+    let start = Instant::now();
+    let model = build(scene)?;
+    let settings = settings(scene, &model);
+    let problem = quasi_static::Problem {
+        assembly: &model.assembly,
+        elements: &model.elements,
+        constraints: &model.constraints,
+        load_group: model.load_group,
+        gauge: &model.gauge,
+    };
+    let run = quasi_static::run(&problem, &settings, progress).map_err(SimulateError::Solver)?;
+    let records = run.records;
+    let ligament_area_m2 = model.crack.ligament_m() * model.thickness_m;
+    let peak = records
+        .iter()
+        .copied()
+        .max_by(|a, b| a.force_n.total_cmp(&b.force_n))
+        .unwrap_or_default();
+    let last = records.last().copied().unwrap_or_default();
+    let astm = area(records.iter().map(|r| (r.cmod_m, r.force_n))) / ligament_area_m2;
+    let summary = Summary {
+        specimen: scene.specimen.name().into(),
+        solver: "quasi-static".into(),
+        fracture_region: scene.fracture_region.name().into(),
+        arrangement: model.arrangement.name().into(),
+        radius_mm: scene.packing.radius_mm,
+        particles: model.particles,
+        bonds: model.bonds,
+        cohesive_bonds: model.cohesive_bonds,
+        failed_bonds: last.failed_bonds,
+        unknowns: run.unknowns,
+        peak_force_n: peak.force_n,
+        cmod_at_peak_mm: 1e3 * peak.cmod_m,
+        final_cmod_mm: 1e3 * last.cmod_m,
+        final_force_n: last.force_n,
+        fracture_energy_astm_j_m2: astm,
+        work_of_fracture_j_m2: last.external_work_j / ligament_area_m2,
+        input_fracture_energy_j_m2: scene.material.fracture_energy_j_m2,
+        energy_balance_error: records
+            .iter()
+            .map(Record::energy_balance_error)
+            .fold(0.0, f64::max),
+        energy: EnergySummary {
+            external_work_j: last.external_work_j,
+            stored_j: last.stored_j,
+            dissipated_j: last.dissipated_j,
+            friction_j: last.friction_j,
+        },
+        ligament_mm: 1e3 * model.crack.ligament_m(),
+        steps: records.len() - 1,
+        iterations: run.iterations,
+        factorisations: run.factorisations,
+        stop_reason: match run.stop {
+            StopReason::StopForce => "force fell below the stop force".into(),
+            StopReason::MaxCmod => "reached the maximum CMOD".into(),
+            StopReason::MaxSteps => "reached the step limit".into(),
+        },
+        test_duration_s: 1e3 * last.cmod_m / scene.loading.cmod_rate_mm_per_s,
+        wall_s: start.elapsed().as_secs_f64(),
+        curve: records
+            .iter()
+            .map(|r| [1e3 * r.cmod_m, r.force_n])
+            .collect(),
+        curve_load_point: records
+            .iter()
+            .map(|r| [1e3 * r.load_point_m, r.force_n])
+            .collect(),
+    };
+    Ok(Simulation { summary, records })
+}
