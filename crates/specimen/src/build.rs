@@ -86,6 +86,16 @@ pub struct Bonds {
     pub max_strength_n: f64,
 }
 
+/// How the work to failure W of a cohesive bond is chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WorkRule {
+    /// W = Gf·t/n_b, the straight-crack rule of [`crate::fracture`].
+    PerCrossing,
+    /// The N bonds across the ligament share its area: W = Gf·t·L/N, so that a finite
+    /// ligament dissipates exactly Gf·t·L whatever its end effects (for `"ligament"`).
+    ShareLigament,
+}
+
 /// Bonds every touching pair: cut across the notch, cohesive per the region, else elastic.
 pub fn bond_packing(
     particles: &Particles,
@@ -93,6 +103,7 @@ pub fn bond_packing(
     region: FractureRegion,
     arrangement: Arrangement,
     rule: &FractureInputs,
+    work_rule: WorkRule,
 ) -> Result<Bonds, SceneError> {
     let max_strength_n = rule.max_bond_strength_n(arrangement, crack.normal);
     let mut out = Bonds {
@@ -121,11 +132,9 @@ pub fn bond_packing(
             (kind, crosses && kind == Kind::Cohesive)
         })
         .collect();
-    // Ligament: the N bonds across it share its area, so that it dissipates exactly
-    // Gf·t·L; everywhere: W = Gf·t/n_b for the straight crack (module `fracture`).
     let crossing = kinds.iter().filter(|k| k.1).count();
-    let work_j = match region {
-        FractureRegion::Ligament if crossing > 0 => {
+    let work_j = match (region, work_rule) {
+        (FractureRegion::Ligament, WorkRule::ShareLigament) if crossing > 0 => {
             rule.fracture_energy_j_m2 * rule.thickness_m * crack.ligament_m() / crossing as f64
         }
         _ => rule.work_to_failure_j(arrangement, crack.normal),

@@ -14,8 +14,8 @@ use fracfit_dem::constraints::Component;
 use fracfit_dem::{Assembly, Constraints};
 
 use crate::build::{
-    CrackLine, Model, RigidDisk, bond_packing, fix_rotations_without_shear, fracture_inputs,
-    gauge_pair, nearest, rigid_contact, seat,
+    CrackLine, Model, RigidDisk, WorkRule, bond_packing, fix_rotations_without_shear,
+    fracture_inputs, gauge_pair, nearest, rigid_contact, seat,
 };
 use crate::packing::{Rect, fill_region_anchored};
 use crate::scene::{DctGeometry, Scene, SceneError, mm};
@@ -141,6 +141,7 @@ pub fn build(scene: &Scene, g: &DctGeometry) -> Result<Model, SceneError> {
         scene.fracture_region,
         arrangement,
         &rule,
+        WorkRule::ShareLigament,
     )?;
     let count = particles.len();
     let gauge_at = |sign: f64| {

@@ -21,6 +21,12 @@ pub enum SimulateError {
     Solver(DemError),
 }
 
+impl From<DemError> for SimulateError {
+    fn from(e: DemError) -> Self {
+        SimulateError::Solver(e)
+    }
+}
+
 /// Energy terms at the end of the run (J).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct EnergySummary {

@@ -2,6 +2,7 @@
 //!
 //! The seed's scenes are dimensionless ("units"): they are run here with metres, newtons and a
 //! thickness of 1 m, so a spring constant per unit thickness equals the spring constant.
+//! [`strip`] is the micro ↔ macro check of the fracture rule (a pulled strip, SI, real units).
 //!
 //! **Section width of a lattice block.** A continuum strip of width W carries σ·W; a lattice
 //! block carries the sum of its crossing bonds. In the horizontal arrangement with centres
@@ -12,6 +13,7 @@
 
 pub mod axial;
 pub mod cantilever;
+pub mod strip;
 pub mod table5;
 
 use fracfit_dem::Particles;

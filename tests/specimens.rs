@@ -1,0 +1,238 @@
+//! DC(T) and SE(B) forward runs (issue 3 acceptance): energy, mesh objectivity, energy
+//! balance, hard cases, pins that let the arms rotate, and bad scenes.
+
+use fracfit_dem::constraints::Component;
+use fracfit_dem::element::ElementLaw;
+use fracfit_dem::quasi_static;
+use fracfit_specimen::Scene;
+use fracfit_specimen::simulate::{Simulation, build, settings, simulate};
+
+fn example(name: &str) -> String {
+    let path = format!("{}/../examples/{name}", env!("CARGO_MANIFEST_DIR"));
+    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"))
+}
+
+fn run(name: &str, set: &[&str]) -> Simulation {
+    let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+    let scene = Scene::parse(&example(name), &set).expect("valid scene");
+    simulate(&scene, &mut |_| {}).expect("simulation runs")
+}
+
+fn assert_clean(sim: &Simulation, label: &str) {
+    let s = &sim.summary;
+    assert!(
+        s.curve.iter().flatten().all(|v| v.is_finite()),
+        "{label}: NaN in the curve"
+    );
+    assert!(s.peak_force_n > 0.0, "{label}: no load");
+    for r in &sim.records {
+        assert!(
+            r.energy_balance_error() <= 0.01,
+            "{label}: energy balance {:.3} % at CMOD {:.4} mm",
+            100.0 * r.energy_balance_error(),
+            1e3 * r.cmod_m
+        );
+    }
+}
+
+const TO_SEPARATION: [&str; 2] = ["loading.stop_force_kn=0.002", "loading.max_cmod_mm=12"];
+
+#[test]
+fn dct_work_of_fracture_matches_gf_and_peak_is_mesh_objective() {
+    let coarse = run(
+        "dct_homogeneous.json",
+        &[&["packing.radius_mm=1.0"][..], &TO_SEPARATION].concat(),
+    );
+    let fine = run(
+        "dct_homogeneous.json",
+        &[&["packing.radius_mm=0.5"][..], &TO_SEPARATION].concat(),
+    );
+    for (sim, label) in [(&coarse, "R = 1.0 mm"), (&fine, "R = 0.5 mm")] {
+        let s = &sim.summary;
+        println!(
+            "DC(T) {label}: peak {:.1} N at {:.4} mm, work of fracture {:.1} J/m², ASTM {:.1} J/m², {} of {} bonds failed, {} steps",
+            s.peak_force_n,
+            s.cmod_at_peak_mm,
+            s.work_of_fracture_j_m2,
+            s.fracture_energy_astm_j_m2,
+            s.failed_bonds,
+            s.cohesive_bonds,
+            s.steps
+        );
+        assert_clean(sim, label);
+        let err = (s.work_of_fracture_j_m2 / s.input_fracture_energy_j_m2 - 1.0).abs();
+        assert!(
+            err <= 0.03,
+            "{label}: work of fracture off by {:.2} %",
+            100.0 * err
+        );
+        // The ASTM figure integrates over CMOD, which opens faster than the load line.
+        assert!(
+            s.fracture_energy_astm_j_m2 > 1.1 * s.work_of_fracture_j_m2,
+            "{label}"
+        );
+    }
+    let diff = (coarse.summary.peak_force_n / fine.summary.peak_force_n - 1.0).abs();
+    assert!(
+        diff <= 0.05,
+        "peak differs by {:.2} % between R = 1.0 and 0.5 mm",
+        100.0 * diff
+    );
+}
+
+#[test]
+fn seb_example_work_of_fracture_matches_gf() {
+    let sim = run(
+        "seb_gregoire2013.json",
+        &[
+            "packing.radius_mm=0.5",
+            "loading.stop_force_kn=0.001",
+            "loading.max_cmod_mm=5",
+        ],
+    );
+    let s = &sim.summary;
+    println!(
+        "SE(B) R = 0.5 mm: peak {:.1} N at {:.4} mm, work of fracture {:.1} J/m², ASTM {:.1} J/m²",
+        s.peak_force_n, s.cmod_at_peak_mm, s.work_of_fracture_j_m2, s.fracture_energy_astm_j_m2
+    );
+    assert_clean(&sim, "SE(B)");
+    let err = (s.work_of_fracture_j_m2 / s.input_fracture_energy_j_m2 - 1.0).abs();
+    assert!(
+        err <= 0.03,
+        "SE(B) work of fracture off by {:.2} %",
+        100.0 * err
+    );
+}
+
+#[test]
+fn examples_keep_energy_balance_within_one_percent_at_every_step() {
+    for name in ["dct_homogeneous.json", "seb_gregoire2013.json"] {
+        let sim = run(name, &["packing.radius_mm=1.0"]);
+        assert_clean(&sim, name);
+        assert!(sim.summary.energy_balance_error <= 0.01);
+    }
+}
+
+#[test]
+fn hard_cases_run_to_the_end_without_nan() {
+    let cases: [(&str, &[&str]); 6] = [
+        (
+            "brittle",
+            &[
+                "material.fracture_energy_j_m2=30",
+                "material.strength_mpa=6",
+            ],
+        ),
+        (
+            "ductile",
+            &[
+                "material.fracture_energy_j_m2=2000",
+                "material.strength_mpa=1",
+            ],
+        ),
+        ("ks = 0", &["material.poisson_ratio=0.25"]),
+        ("bilinear", &["material.softening=bilinear"]),
+        ("exponential", &["material.softening=exponential"]),
+        ("everywhere", &["fracture_region=everywhere"]),
+    ];
+    for (label, set) in cases {
+        let sim = run(
+            "dct_homogeneous.json",
+            &[&["packing.radius_mm=1.0"][..], set].concat(),
+        );
+        let s = &sim.summary;
+        println!(
+            "{label}: peak {:.1} N at {:.4} mm, final {:.1} N at {:.3} mm, {} steps, {}",
+            s.peak_force_n,
+            s.cmod_at_peak_mm,
+            s.final_force_n,
+            s.final_cmod_mm,
+            s.steps,
+            s.stop_reason
+        );
+        assert_clean(&sim, label);
+        assert!(
+            s.final_force_n < 0.5 * s.peak_force_n,
+            "{label}: never softened"
+        );
+    }
+}
+
+#[test]
+fn pins_let_the_arms_rotate() {
+    let scene = Scene::parse(
+        &example("dct_homogeneous.json"),
+        &["packing.radius_mm=1.0".into()],
+    )
+    .expect("scene");
+    let stiffness = |clamp: bool| -> (f64, f64) {
+        let mut model = build(&scene).expect("model");
+        let pins = [model.particles, model.particles + 1];
+        if clamp {
+            // A pin glued to its rim: no rotation, no slip.
+            for p in pins {
+                model
+                    .constraints
+                    .prescribe(p, Component::Theta, 0.0)
+                    .expect("pin");
+            }
+            for e in &mut model.elements {
+                if let ElementLaw::Contact(c) = &mut e.law {
+                    c.friction = 1e6;
+                }
+            }
+        }
+        let mut st = settings(&scene, &model);
+        st.max_cmod_m = 0.02e-3;
+        let problem = quasi_static::Problem {
+            assembly: &model.assembly,
+            elements: &model.elements,
+            constraints: &model.constraints,
+            load_group: model.load_group,
+            gauge: &model.gauge,
+        };
+        let r = quasi_static::run(&problem, &st, &mut |_| {}).expect("elastic run");
+        let last = r.records.last().copied().expect("records");
+        let pin_theta = r.displacement[3 * pins[0] + 2];
+        (last.force_n / last.cmod_m, pin_theta)
+    };
+    let (free_k, free_theta) = stiffness(false);
+    let (clamped_k, _) = stiffness(true);
+    println!("free pin: {free_k:.4e} N/m, θ = {free_theta:.3e} rad; clamped: {clamped_k:.4e} N/m");
+    assert!(
+        free_theta.abs() > 1e-6,
+        "the pin should roll with the arm, θ = {free_theta:e}"
+    );
+    assert!(
+        clamped_k > 1.05 * free_k,
+        "a clamping pin must stiffen the specimen"
+    );
+}
+
+#[test]
+fn bad_scenes_name_the_field() {
+    let cases = [
+        ("packing.radius_mm=-1", "packing.radius_mm"),
+        ("packing.radius_mm=1.6", "packing.radius_mm"),
+        ("material.poisson_ratio=0.3", "material.poisson_ratio"),
+        ("material.colour=\"red\"", "material"),
+        ("material.strength_mpa=\"NaN\"", "material.strength_mpa"),
+        ("specimen.w_mm=200", "specimen.w_mm"),
+        ("loading.stop_force_kn=0", "loading.stop_force_kn"),
+    ];
+    for (set, field) in cases {
+        let err =
+            Scene::parse(&example("dct_homogeneous.json"), &[set.to_string()]).expect_err(set);
+        assert!(err.field_name().starts_with(field), "{set}: {err}");
+        println!("{set}: {err}");
+    }
+    let err = Scene::parse("{\"specimen\": {\"type\": \"seb\", \"span_mm\": 100}}", &[])
+        .expect_err("missing SE(B) geometry");
+    assert!(err.to_string().contains("length_mm"), "{err}");
+    let err = Scene::parse(
+        "{\"specimen\": {\"type\": \"dct\"}}",
+        &["material.friction".into()],
+    )
+    .expect_err("bad --set");
+    assert_eq!(err.field_name(), "--set");
+}
