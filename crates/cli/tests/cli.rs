@@ -93,3 +93,80 @@ fn unknown_subcommand_is_a_clear_error() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("frobnicate"));
 }
+
+fn example(name: &str) -> String {
+    format!("{}/../../examples/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+#[test]
+fn simulate_json_has_the_documented_keys_and_writes_the_curve() {
+    let csv = std::env::temp_dir().join(format!("fracfit-curve-{}.csv", std::process::id()));
+    let csv_arg = csv.to_string_lossy().to_string();
+    let scene = example("dct_homogeneous.json");
+    let out = fracfit(&[
+        "simulate",
+        &scene,
+        "--set",
+        "packing.radius_mm=1.5",
+        "--json",
+        "--curve-out",
+        &csv_arg,
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    for key in [
+        "specimen",
+        "solver",
+        "particles",
+        "bonds",
+        "cohesive_bonds",
+        "peak_force_n",
+        "cmod_at_peak_mm",
+        "final_cmod_mm",
+        "fracture_energy_astm_j_m2",
+        "work_of_fracture_j_m2",
+        "input_fracture_energy_j_m2",
+        "energy_balance_error",
+        "steps",
+        "iterations",
+        "wall_s",
+        "curve",
+        "curve_load_point",
+    ] {
+        assert!(!v[key].is_null(), "missing {key}");
+    }
+    assert_eq!(v["specimen"], "dct");
+    assert_eq!(v["radius_mm"], 1.5, "--set applied");
+    let curve = v["curve"].as_array().expect("curve");
+    assert_eq!(
+        curve.len(),
+        v["steps"].as_u64().expect("steps") as usize + 1
+    );
+    let text = std::fs::read_to_string(&csv).expect("curve CSV");
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("cmod_mm,force_n"));
+    assert_eq!(lines.count(), curve.len());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("simulate:") && stderr.contains('%'),
+        "progress on stderr: {stderr}"
+    );
+    let _ = std::fs::remove_file(csv);
+}
+
+#[test]
+fn simulate_bad_scene_names_the_field() {
+    let scene = example("dct_homogeneous.json");
+    let out = fracfit(&["simulate", &scene, "--set", "material.poisson_ratio=0.3"]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("material.poisson_ratio"), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    let out = fracfit(&["simulate", "/nonexistent/scene.json"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read the scene file"));
+}
