@@ -2,6 +2,7 @@
 
 use std::io::Write;
 use std::path::PathBuf;
+use std::time::Instant;
 
 use anyhow::Context;
 use clap::Args;
@@ -39,12 +40,15 @@ pub fn load_scene(path: &PathBuf, set: &[String]) -> anyhow::Result<Scene> {
 pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
     let scene = load_scene(&args.scene, &args.set)?;
     let mut last_shown = -1.0;
+    let mut shown_at = Instant::now();
     let quiet = args.quiet;
     let mut progress = |p: &Progress| {
-        if quiet || p.fraction < last_shown + 0.02 {
+        // At every 1 % or every second, whichever comes first.
+        if quiet || (p.fraction < last_shown + 0.01 && shown_at.elapsed().as_secs_f64() < 1.0) {
             return;
         }
         last_shown = p.fraction;
+        shown_at = Instant::now();
         eprint!(
             "\rsimulate: {:5.1}%  step {:5}  CMOD {:7.4} mm  force {:8.1} N   ",
             100.0 * p.fraction,
