@@ -236,3 +236,93 @@ fn bad_scenes_name_the_field() {
     .expect_err("bad --set");
     assert_eq!(err.field_name(), "--set");
 }
+
+#[test]
+fn a_step_that_cannot_converge_is_a_typed_error_not_nan() {
+    let scene = Scene::parse(
+        &example("dct_homogeneous.json"),
+        &[
+            "packing.radius_mm=1.5".into(),
+            "solver.max_iterations=1".into(),
+            "solver.min_step_mm=0.001".into(),
+        ],
+    )
+    .expect("scene");
+    match simulate(&scene, &mut |_| {}) {
+        Err(fracfit_specimen::simulate::SimulateError::Solver(
+            fracfit_dem::DemError::NoConvergence {
+                step, residual_n, ..
+            },
+        )) => {
+            assert!(step >= 1);
+            assert!(residual_n.is_finite());
+        }
+        other => panic!("expected NoConvergence, got {other:?}"),
+    }
+}
+
+/// Fixed rollers with friction held the beam ends together (arch action): the SE(B) example
+/// peaked at 5.7 kN instead of 1.8 kN. The rollers now roll (frictionless).
+#[test]
+fn regression_seb_rollers_held_the_beam_ends_together() {
+    let peak = |mu: &str| {
+        run(
+            "seb_gregoire2013.json",
+            &["packing.radius_mm=1.0", "loading.max_cmod_mm=0.1", mu],
+        )
+        .summary
+        .peak_force_n
+    };
+    let (with, without) = (peak("material.friction=0.5"), peak("material.friction=0"));
+    // Friction at the loading nose still confines the compression zone a little (about 6 %);
+    // the arch action made it 3.2 times.
+    assert!(
+        with / without < 1.10,
+        "friction raised the peak: {with} vs {without} N"
+    );
+}
+
+/// Once the beam had broken through, the loading nose lost contact and its position, held by
+/// nothing, came out as 1.8e6 mm, giving a work of fracture of −1.4e8 J/m².
+#[test]
+fn regression_load_point_after_loss_of_contact_was_garbage() {
+    let sim = run(
+        "seb_gregoire2013.json",
+        &[
+            "packing.radius_mm=1.0",
+            "loading.stop_force_kn=0.0005",
+            "loading.max_cmod_mm=5",
+        ],
+    );
+    let s = &sim.summary;
+    let largest = s
+        .curve_load_point
+        .iter()
+        .map(|p| p[0].abs())
+        .fold(0.0, f64::max);
+    assert!(
+        largest < 2.0 * s.final_cmod_mm,
+        "load point reached {largest} mm"
+    );
+    assert!(
+        s.work_of_fracture_j_m2 > 0.9 * s.input_fracture_energy_j_m2,
+        "{}",
+        s.work_of_fracture_j_m2
+    );
+}
+
+/// Pins seated on the whole rim of their holes diverged at the first step: the half in
+/// tension opened, leaving the arms held by nothing but the matrix floor.
+#[test]
+fn regression_pins_seated_on_the_whole_rim_diverged() {
+    let sim = run(
+        "dct_homogeneous.json",
+        &["packing.radius_mm=1.5", "loading.max_cmod_mm=0.01"],
+    );
+    let first = sim.records[1];
+    assert!(
+        first.iterations <= 15,
+        "first step took {} iterations",
+        first.iterations
+    );
+}

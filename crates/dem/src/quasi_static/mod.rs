@@ -383,3 +383,21 @@ fn next_step(settings: &Settings, step: f64, iterations: usize, dp: f64, peak_n:
     }
     (step * factor.clamp(0.25, 2.0)).clamp(settings.min_step_m, settings.max_step_m)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The balance error was reported as 0 whenever the external work was not positive, which
+    /// hid a load point that had run away.
+    #[test]
+    fn regression_energy_balance_error_hid_negative_work() {
+        let r = Record {
+            external_work_j: -5.0,
+            dissipated_j: 1.0,
+            ..Record::default()
+        };
+        assert!(r.energy_balance_error() > 1.0);
+        assert_eq!(Record::default().energy_balance_error(), 0.0);
+    }
+}
