@@ -2,6 +2,7 @@
 //!
 //! A thin entry point: argument parsing and printing live here, the work in the library crates.
 
+mod plot;
 mod simulate;
 mod validate;
 

@@ -10,6 +10,8 @@ use fracfit_dem::quasi_static::Progress;
 use fracfit_specimen::Scene;
 use fracfit_specimen::simulate::{Summary, simulate};
 
+use crate::plot::{Series, svg};
+
 /// Arguments of `simulate`.
 #[derive(Debug, Args)]
 pub struct SimulateArgs {
@@ -24,6 +26,9 @@ pub struct SimulateArgs {
     /// Write the force–CMOD curve as CSV (`cmod_mm,force_n`).
     #[arg(long, value_name = "FILE.csv")]
     pub curve_out: Option<PathBuf>,
+    /// Draw force against CMOD and against load-point displacement as SVG.
+    #[arg(long, value_name = "FILE.svg")]
+    pub plot: Option<PathBuf>,
     /// No progress on stderr.
     #[arg(long)]
     pub quiet: bool,
@@ -65,6 +70,9 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
     if let Some(path) = &args.curve_out {
         write_curve(path, &sim.summary)?;
     }
+    if let Some(path) = &args.plot {
+        write_plot(path, &sim.summary)?;
+    }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&sim.summary)?);
     } else {
@@ -79,6 +87,33 @@ fn write_curve(path: &PathBuf, s: &Summary) -> anyhow::Result<()> {
         out.push_str(&format!("{c:.6},{f:.4}\n"));
     }
     std::fs::write(path, out).with_context(|| format!("cannot write {}", path.display()))
+}
+
+fn write_plot(path: &PathBuf, s: &Summary) -> anyhow::Result<()> {
+    let title = format!(
+        "{} — peak {:.2} kN at CMOD {:.3} mm, R = {} mm",
+        s.specimen.to_uppercase(),
+        s.peak_force_n / 1e3,
+        s.cmod_at_peak_mm,
+        s.radius_mm
+    );
+    let series = [
+        Series {
+            name: "force–CMOD",
+            points: &s.curve,
+            colour: "#c0392b",
+        },
+        Series {
+            name: "force–load point",
+            points: &s.curve_load_point,
+            colour: "#2471a3",
+        },
+    ];
+    std::fs::write(
+        path,
+        svg(&title, "CMOD or load-point displacement (mm)", &series),
+    )
+    .with_context(|| format!("cannot write {}", path.display()))
 }
 
 fn print_table(s: &Summary) {

@@ -102,6 +102,8 @@ fn example(name: &str) -> String {
 fn simulate_json_has_the_documented_keys_and_writes_the_curve() {
     let csv = std::env::temp_dir().join(format!("fracfit-curve-{}.csv", std::process::id()));
     let csv_arg = csv.to_string_lossy().to_string();
+    let plot = std::env::temp_dir().join(format!("fracfit-curve-{}.svg", std::process::id()));
+    let svg_arg = plot.to_string_lossy().to_string();
     let scene = example("dct_homogeneous.json");
     let out = fracfit(&[
         "simulate",
@@ -111,6 +113,8 @@ fn simulate_json_has_the_documented_keys_and_writes_the_curve() {
         "--json",
         "--curve-out",
         &csv_arg,
+        "--plot",
+        &svg_arg,
     ]);
     assert!(
         out.status.success(),
@@ -155,7 +159,10 @@ fn simulate_json_has_the_documented_keys_and_writes_the_curve() {
         stderr.contains("simulate:") && stderr.contains('%'),
         "progress on stderr: {stderr}"
     );
+    let svg = std::fs::read_to_string(&plot).expect("plot");
+    assert!(svg.starts_with("<svg") && svg.matches("<polyline").count() == 2);
     let _ = std::fs::remove_file(csv);
+    let _ = std::fs::remove_file(plot);
 }
 
 #[test]

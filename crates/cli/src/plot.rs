@@ -1,0 +1,137 @@
+//! A small dependency-free SVG line plot: force (kN) against CMOD or displacement (mm).
+
+use std::fmt::Write;
+
+/// One curve: a name for the legend and its points (x in mm, y in N).
+#[derive(Debug, Clone)]
+pub struct Series<'a> {
+    /// Legend entry.
+    pub name: &'a str,
+    /// Points (mm, N).
+    pub points: &'a [[f64; 2]],
+    /// Stroke colour.
+    pub colour: &'a str,
+}
+
+/// "Nice" tick step for a range.
+fn tick_step(range: f64) -> f64 {
+    let raw = range / 5.0;
+    let mag = 10f64.powf(raw.log10().floor());
+    let norm = raw / mag;
+    let nice = if norm < 1.5 {
+        1.0
+    } else if norm < 3.5 {
+        2.0
+    } else if norm < 7.5 {
+        5.0
+    } else {
+        10.0
+    };
+    nice * mag
+}
+
+/// Renders the series as an SVG document.
+pub fn svg(title: &str, x_label: &str, series: &[Series<'_>]) -> String {
+    let (w, h, left, right, top, bottom) = (720.0, 440.0, 70.0, 20.0, 40.0, 55.0);
+    let pts = series.iter().flat_map(|s| s.points.iter());
+    let x_max = pts.clone().map(|p| p[0]).fold(0.0, f64::max).max(1e-9);
+    let y_max = pts.map(|p| p[1] / 1e3).fold(0.0, f64::max).max(1e-9);
+    let (xs, ys) = (tick_step(x_max), tick_step(y_max));
+    let x_top = (x_max / xs).ceil() * xs;
+    let y_top = (y_max / ys).ceil() * ys;
+    let px = |x: f64| left + (w - left - right) * x / x_top;
+    let py = |y: f64| h - bottom - (h - top - bottom) * y / y_top;
+    let mut out = String::new();
+    let _ = write!(
+        out,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" font-family="sans-serif" font-size="12">
+<rect width="100%" height="100%" fill="white"/>
+<text x="{}" y="22" text-anchor="middle" font-size="15">{title}</text>
+"#,
+        w / 2.0
+    );
+    let mut k = 0.0;
+    while k <= x_top + 1e-12 {
+        let _ = writeln!(
+            out,
+            r##"<line x1="{0:.1}" y1="{1:.1}" x2="{0:.1}" y2="{2:.1}" stroke="#ddd"/><text x="{0:.1}" y="{3:.1}" text-anchor="middle">{4}</text>"##,
+            px(k),
+            py(0.0),
+            py(y_top),
+            py(0.0) + 16.0,
+            trim(k)
+        );
+        k += xs;
+    }
+    let mut k = 0.0;
+    while k <= y_top + 1e-12 {
+        let _ = writeln!(
+            out,
+            r##"<line x1="{0:.1}" y1="{1:.1}" x2="{2:.1}" y2="{1:.1}" stroke="#ddd"/><text x="{3:.1}" y="{4:.1}" text-anchor="end">{5}</text>"##,
+            px(0.0),
+            py(k),
+            px(x_top),
+            px(0.0) - 6.0,
+            py(k) + 4.0,
+            trim(k)
+        );
+        k += ys;
+    }
+    let _ = writeln!(
+        out,
+        r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{x_label}</text>
+<text transform="translate(18,{:.1}) rotate(-90)" text-anchor="middle">force (kN)</text>"#,
+        (left + w - right) / 2.0,
+        h - 12.0,
+        (top + h - bottom) / 2.0
+    );
+    for (i, s) in series.iter().enumerate() {
+        let path: Vec<String> = s
+            .points
+            .iter()
+            .map(|p| format!("{:.1},{:.1}", px(p[0]), py(p[1] / 1e3)))
+            .collect();
+        let ly = top + 10.0 + 18.0 * i as f64;
+        let _ = writeln!(
+            out,
+            r#"<polyline fill="none" stroke="{c}" stroke-width="1.8" points="{p}"/>
+<line x1="{x0:.1}" y1="{ly:.1}" x2="{x1:.1}" y2="{ly:.1}" stroke="{c}" stroke-width="2"/><text x="{xt:.1}" y="{yt:.1}">{n}</text>"#,
+            c = s.colour,
+            p = path.join(" "),
+            x0 = w - right - 190.0,
+            x1 = w - right - 165.0,
+            xt = w - right - 160.0,
+            yt = ly + 4.0,
+            n = s.name
+        );
+    }
+    out.push_str("</svg>\n");
+    out
+}
+
+fn trim(v: f64) -> String {
+    let s = format!("{v:.4}");
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plot_has_both_series_and_labelled_axes() {
+        let a = [[0.0, 0.0], [0.1, 2000.0], [0.5, 500.0]];
+        let text = svg(
+            "t",
+            "CMOD (mm)",
+            &[Series {
+                name: "simulated",
+                points: &a,
+                colour: "#c00",
+            }],
+        );
+        assert!(text.starts_with("<svg"));
+        assert_eq!(text.matches("<polyline").count(), 1);
+        assert!(text.contains("CMOD (mm)") && text.contains("force (kN)"));
+    }
+}
