@@ -1,6 +1,6 @@
 //! `fracfit simulate SCENE.json`: a forward run of a DC(T) or SE(B) scene.
 
-use std::io::Write;
+use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -47,24 +47,38 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
     let mut last_shown = -1.0;
     let mut shown_at = Instant::now();
     let quiet = args.quiet;
+    // On a terminal one line updates every second; in a log, a line every 10 s or 10 %.
+    let terminal = std::io::stderr().is_terminal();
+    let (every_s, every_fraction, end) = if terminal {
+        (1.0, 0.01, "\r")
+    } else {
+        (10.0, 0.1, "\n")
+    };
     let mut progress = |p: &Progress| {
-        // At every 1 % or every second, whichever comes first.
-        if quiet || (p.fraction < last_shown + 0.01 && shown_at.elapsed().as_secs_f64() < 1.0) {
+        let due = p.fraction >= last_shown + every_fraction
+            || shown_at.elapsed().as_secs_f64() >= every_s;
+        if quiet || !due {
             return;
         }
         last_shown = p.fraction;
         shown_at = Instant::now();
-        eprint!(
-            "\rsimulate: {:5.1}%  step {:5}  CMOD {:7.4} mm  force {:8.1} N   ",
+        let line = format!(
+            "simulate: {:5.1}% (of max CMOD, or of the way from peak to stop force)  step {:5}  \
+             CMOD {:7.4} mm  force {:8.1} N",
             100.0 * p.fraction,
             p.step,
             1e3 * p.record.cmod_m,
             p.record.force_n
         );
+        if terminal {
+            eprint!("{end}{line}   ");
+        } else {
+            eprint!("{line}{end}");
+        }
         let _ = std::io::stderr().flush();
     };
     let sim = simulate(&scene, &mut progress)?;
-    if !quiet {
+    if !quiet && terminal {
         eprintln!();
     }
     if let Some(path) = &args.curve_out {
