@@ -107,9 +107,11 @@ fn seb_example_work_of_fracture_matches_gf() {
 #[test]
 fn examples_keep_energy_balance_within_one_percent_at_every_step() {
     for name in ["dct_homogeneous.json", "seb_gregoire2013.json"] {
-        let sim = run(name, &["packing.radius_mm=1.0"]);
-        assert_clean(&sim, name);
-        assert!(sim.summary.energy_balance_error <= 0.01);
+        for level in ["solver.level=full", "solver.level=reduced"] {
+            let sim = run(name, &["packing.radius_mm=1.0", level]);
+            assert_clean(&sim, name);
+            assert!(sim.summary.energy_balance_error <= 0.01, "{name} {level}");
+        }
     }
 }
 
@@ -317,7 +319,11 @@ fn regression_load_point_after_loss_of_contact_was_garbage() {
 fn regression_pins_seated_on_the_whole_rim_diverged() {
     let sim = run(
         "dct_homogeneous.json",
-        &["packing.radius_mm=1.5", "loading.max_cmod_mm=0.01"],
+        &[
+            "packing.radius_mm=1.5",
+            "loading.max_cmod_mm=0.01",
+            "solver.level=full",
+        ],
     );
     let first = sim.records[1];
     assert!(

@@ -172,6 +172,7 @@ fn print_table(s: &Summary) {
             format!("{} / {} / {}", s.steps, s.iterations, s.factorisations),
         ),
         ("stopped", s.stop_reason.clone()),
+        ("setup (condensation)", format!("{:.2} s", s.setup_s)),
         ("wall time", format!("{:.2} s", s.wall_s)),
     ];
     for (k, v) in rows {

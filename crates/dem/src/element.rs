@@ -90,17 +90,27 @@ impl Element {
     /// Response to the element's six DOFs `q` from the committed `state`.
     pub fn evaluate(&self, q: &BondVector, state: ElementState) -> (Response, ElementState) {
         let rel = self.geometry.linear(q);
+        self.evaluate_relative(rel.normal_m, rel.shear_m, state)
+    }
+
+    /// Response to normal and shear relative displacements (m) from the committed `state`.
+    pub fn evaluate_relative(
+        &self,
+        normal_m: f64,
+        shear_m: f64,
+        state: ElementState,
+    ) -> (Response, ElementState) {
         match (self.law, state) {
             (ElementLaw::Cohesive(b), ElementState::Cohesive(s)) => {
-                let (r, n) = b.response(rel.normal_m, rel.shear_m, s);
+                let (r, n) = b.response(normal_m, shear_m, s);
                 (r, ElementState::Cohesive(n))
             }
             (ElementLaw::Contact(c), ElementState::Contact(s)) => {
-                let (r, n) = c.response(rel.normal_m, rel.shear_m, s);
+                let (r, n) = c.response(normal_m, shear_m, s);
                 (r, ElementState::Contact(n))
             }
             // A state of the other kind is a programming error upstream; start it afresh.
-            _ => self.evaluate(q, self.initial_state()),
+            _ => self.evaluate_relative(normal_m, shear_m, self.initial_state()),
         }
     }
 

@@ -19,7 +19,8 @@
 //! - [`dofs`]: global DOFs ↔ unknowns of a constrained solve;
 //! - [`factor`]: sparse Cholesky with a reusable symbolic analysis (faer);
 //! - [`linear`]: sparse assembly and the direct linear static solve;
-//! - [`quasi_static`]: CMOD-controlled nonlinear equilibrium with energy bookkeeping.
+//! - [`quasi_static`]: CMOD-controlled nonlinear equilibrium with energy bookkeeping;
+//! - [`reduced`]: the same problem condensed onto its nonlinear elements.
 
 pub mod bond_law;
 pub mod cohesive;
@@ -34,6 +35,7 @@ pub mod kinematics;
 pub mod linear;
 pub mod model;
 pub mod quasi_static;
+pub mod reduced;
 
 pub use constraints::{Constraints, Dof};
 pub use elastic::{ElasticProperties, Plane, SpringStiffness};

@@ -312,10 +312,27 @@ impl Default for LoadingSpec {
     }
 }
 
+/// Which solver level runs the scene.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum SolverLevel {
+    /// The cheapest level that is exact for the scene: reduced for a `"ligament"` region,
+    /// full otherwise.
+    #[default]
+    Auto,
+    /// Quasi-static on every particle's DOFs.
+    Full,
+    /// Quasi-static condensed onto the cohesive bonds and contacts (exact when every other
+    /// bond stays elastic, as on a `"ligament"`).
+    Reduced,
+}
+
 /// Quasi-static solver settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SolverSpec {
+    /// `"auto"`, `"full"` or `"reduced"`.
+    pub level: SolverLevel,
     /// First CMOD step (mm).
     pub initial_step_mm: f64,
     /// Largest CMOD step (mm).
@@ -335,6 +352,7 @@ pub struct SolverSpec {
 impl Default for SolverSpec {
     fn default() -> Self {
         Self {
+            level: SolverLevel::Auto,
             initial_step_mm: 0.002,
             max_step_mm: 0.1,
             min_step_mm: 1e-7,
@@ -388,6 +406,15 @@ impl Scene {
         })?;
         scene.validate()?;
         Ok(scene)
+    }
+
+    /// The solver level, resolving `"auto"`.
+    pub fn level(&self) -> SolverLevel {
+        match (self.solver.level, self.fracture_region) {
+            (SolverLevel::Auto, FractureRegion::Ligament) => SolverLevel::Reduced,
+            (SolverLevel::Auto, FractureRegion::Everywhere) => SolverLevel::Full,
+            (level, _) => level,
+        }
     }
 
     /// The packing arrangement, resolving the default.

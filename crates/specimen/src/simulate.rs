@@ -5,10 +5,11 @@ use std::time::Instant;
 
 use fracfit_dem::DemError;
 use fracfit_dem::quasi_static::{self, Progress, Record, Settings, StopReason};
+use fracfit_dem::reduced;
 use serde::Serialize;
 
 use crate::build::Model;
-use crate::scene::{Scene, SceneError, SpecimenSpec, mm};
+use crate::scene::{Scene, SceneError, SolverLevel, SpecimenSpec, mm};
 
 /// Why a simulation failed.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
@@ -45,8 +46,10 @@ pub struct EnergySummary {
 pub struct Summary {
     /// `"dct"` or `"seb"`.
     pub specimen: String,
-    /// Solver level.
+    /// Solver level: `"quasi-static full"` or `"quasi-static reduced"`.
     pub solver: String,
+    /// One-time setup (condensation) of the reduced level (s); 0 for the full level.
+    pub setup_s: f64,
     /// Fracture region.
     pub fracture_region: String,
     /// Packing arrangement.
@@ -162,7 +165,20 @@ pub fn simulate(
         load_group: model.load_group,
         gauge: &model.gauge,
     };
-    let run = quasi_static::run(&problem, &settings, progress).map_err(SimulateError::Solver)?;
+    let level = scene.level();
+    let setup = Instant::now();
+    let (run, setup_s) = match level {
+        SolverLevel::Reduced => {
+            let condensed = reduced::condense(&problem)?;
+            let setup_s = setup.elapsed().as_secs_f64();
+            let mut lv = reduced::ReducedLevel::new(&condensed, &model.elements)?;
+            (
+                quasi_static::drive(&mut lv, &model.elements, &settings, progress)?,
+                setup_s,
+            )
+        }
+        _ => (quasi_static::run(&problem, &settings, progress)?, 0.0),
+    };
     let records = run.records;
     let ligament_area_m2 = model.crack.ligament_m() * model.thickness_m;
     let peak = records
@@ -174,7 +190,11 @@ pub fn simulate(
     let astm = area(records.iter().map(|r| (r.cmod_m, r.force_n))) / ligament_area_m2;
     let summary = Summary {
         specimen: scene.specimen.name().into(),
-        solver: "quasi-static".into(),
+        solver: match level {
+            SolverLevel::Reduced => "quasi-static reduced".into(),
+            _ => "quasi-static full".into(),
+        },
+        setup_s,
         fracture_region: scene.fracture_region.name().into(),
         arrangement: model.arrangement.name().into(),
         radius_mm: scene.packing.radius_mm,

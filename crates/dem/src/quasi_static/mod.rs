@@ -150,7 +150,7 @@ pub struct Run {
     pub stop: StopReason,
     /// Final element states.
     pub states: Vec<ElementState>,
-    /// Final global displacements.
+    /// Final global displacements (empty if the level cannot give them).
     pub displacement: Vec<f64>,
     /// Unknowns solved for.
     pub unknowns: usize,
@@ -167,7 +167,10 @@ pub struct Progress {
     pub record: Record,
 }
 
-fn gauge_vector(system: &System<'_>, gauge: &[GaugeTerm]) -> Result<GaugeVector, DemError> {
+pub(crate) fn gauge_vector(
+    system: &System<'_>,
+    gauge: &[GaugeTerm],
+) -> Result<GaugeVector, DemError> {
     let mut g = vec![0.0; system.map().unknowns()];
     let mut offset_m = 0.0;
     for t in gauge {
@@ -210,40 +213,166 @@ struct Track {
     states: Vec<ElementState>,
 }
 
-/// Runs the CMOD-controlled quasi-static analysis.
+/// Runs the CMOD-controlled quasi-static analysis on the full system.
 pub fn run(
     problem: &Problem<'_>,
     settings: &Settings,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Run, DemError> {
     settings.validate()?;
-    // Sequential factorisations: at these sizes threads cost more than they give, and the
-    // service runs one scene per worker thread.
-    faer::set_global_parallelism(faer::Par::Seq);
-    let system = System::new(problem.assembly, problem.elements, problem.constraints)?;
-    let load_unknown = system
-        .map()
-        .group_unknown(problem.load_group)
-        .ok_or_else(|| DemError::invalid("load_group", "no DOF is tied to the load group"))?;
-    let gauge = gauge_vector(&system, problem.gauge)?;
-    let n = system.map().unknowns();
+    let mut level = FullLevel::new(problem)?;
+    drive(&mut level, problem.elements, settings, progress)
+}
+
+/// One way of solving a CMOD step: the full system, or a condensed one.
+pub trait Level {
+    /// Length of the state vector z the driver extrapolates between steps.
+    fn state_len(&self) -> usize;
+    /// Unknowns of the level, as reported.
+    fn unknowns(&self) -> usize;
+    /// Solves one step.
+    fn solve_step(&mut self, input: LevelInput<'_>) -> Result<LevelOutput, StepFailure>;
+    /// Asks for a fresh iteration matrix before the next iteration.
+    fn set_stale(&mut self, stale: bool);
+    /// Factorisations made so far.
+    fn factorisations(&self) -> usize;
+    /// Global displacements for state z, if the level can give them.
+    fn displacement(&self, z: &[f64], load_n: f64) -> Option<Vec<f64>>;
+}
+
+/// What a level's step needs.
+#[derive(Debug)]
+pub struct LevelInput<'s> {
+    /// Target CMOD (m).
+    pub target_m: f64,
+    /// Predicted state.
+    pub z: Vec<f64>,
+    /// Predicted load (N).
+    pub load_n: f64,
+    /// Committed element states.
+    pub committed: &'s [ElementState],
+    /// Force residual tolerance (N).
+    pub tolerance_n: f64,
+    /// Iteration limit.
+    pub max_iterations: usize,
+}
+
+/// A converged step of a level.
+#[derive(Debug, Clone)]
+pub struct LevelOutput {
+    /// State.
+    pub z: Vec<f64>,
+    /// Load (N).
+    pub load_n: f64,
+    /// Element states to commit.
+    pub states: Vec<ElementState>,
+    /// Elastic energy (J).
+    pub stored_j: f64,
+    /// Load-point displacement (m).
+    pub load_point_m: f64,
+    /// Iterations used.
+    pub iterations: usize,
+}
+
+/// The full system: every particle's DOFs.
+#[derive(Debug)]
+pub struct FullLevel<'a> {
+    system: System<'a>,
+    load_unknown: usize,
+    gauge: GaugeVector,
+    cache: FactorCache,
+}
+
+impl<'a> FullLevel<'a> {
+    /// Prepares the full system of a problem.
+    pub fn new(problem: &Problem<'a>) -> Result<Self, DemError> {
+        // Sequential factorisations: at these sizes threads cost more than they give, and the
+        // service runs one scene per worker thread.
+        faer::set_global_parallelism(faer::Par::Seq);
+        let system = System::new(problem.assembly, problem.elements, problem.constraints)?;
+        let load_unknown = system
+            .map()
+            .group_unknown(problem.load_group)
+            .ok_or_else(|| DemError::invalid("load_group", "no DOF is tied to the load group"))?;
+        let gauge = gauge_vector(&system, problem.gauge)?;
+        Ok(Self {
+            system,
+            load_unknown,
+            gauge,
+            cache: FactorCache::default(),
+        })
+    }
+}
+
+impl Level for FullLevel<'_> {
+    fn state_len(&self) -> usize {
+        self.system.map().unknowns()
+    }
+
+    fn unknowns(&self) -> usize {
+        self.system.map().unknowns()
+    }
+
+    fn solve_step(&mut self, input: LevelInput<'_>) -> Result<LevelOutput, StepFailure> {
+        let step = StepInput {
+            target_m: input.target_m,
+            x: input.z,
+            load_n: input.load_n,
+            committed: input.committed,
+            tolerance_n: input.tolerance_n,
+            max_iterations: input.max_iterations,
+        };
+        let out = solve_step(
+            &self.system,
+            self.load_unknown,
+            &self.gauge,
+            step,
+            &mut self.cache,
+        )?;
+        Ok(LevelOutput {
+            load_point_m: out.x[self.load_unknown],
+            z: out.x,
+            load_n: out.load_n,
+            stored_j: out.eval.stored_j,
+            states: out.eval.states,
+            iterations: out.iterations,
+        })
+    }
+
+    fn set_stale(&mut self, stale: bool) {
+        self.cache.stale = stale;
+    }
+
+    fn factorisations(&self) -> usize {
+        self.cache.factorisations
+    }
+
+    fn displacement(&self, z: &[f64], _load_n: f64) -> Option<Vec<f64>> {
+        Some(self.system.map().expand(z))
+    }
+}
+
+/// Drives a level through the CMOD steps: prediction, step control, energy, stopping.
+pub fn drive(
+    level: &mut dyn Level,
+    elements: &[Element],
+    settings: &Settings,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Run, DemError> {
+    settings.validate()?;
+    let n = level.state_len();
     let mut track = Track {
         x: vec![0.0; n],
         load_n: 0.0,
         dx: vec![0.0; n],
         dp: 0.0,
         last_step_m: settings.initial_step_m,
-        states: problem
-            .elements
-            .iter()
-            .map(Element::initial_state)
-            .collect(),
+        states: elements.iter().map(Element::initial_state).collect(),
     };
     let mut records = vec![Record::default()];
     let mut h = settings.initial_step_m;
     let mut total_iterations = 0;
     let mut peak_n: f64 = 0.0;
-    let mut cache = FactorCache::default();
     let stop = loop {
         let last = records[records.len() - 1];
         if last.cmod_m >= settings.max_cmod_m * (1.0 - 1e-12) {
@@ -254,9 +383,9 @@ pub fn run(
         }
         let step = h.min(settings.max_cmod_m - last.cmod_m);
         let ratio = step / track.last_step_m;
-        let input = StepInput {
+        let input = LevelInput {
             target_m: last.cmod_m + step,
-            x: track
+            z: track
                 .x
                 .iter()
                 .zip(&track.dx)
@@ -267,12 +396,12 @@ pub fn run(
             tolerance_n: settings.tolerance_n,
             max_iterations: settings.max_iterations,
         };
-        let out = match solve_step(&system, load_unknown, &gauge, input, &mut cache) {
+        let out = match level.solve_step(input) {
             Ok(out) => out,
             Err(StepFailure::Error(e)) => return Err(e),
             Err(StepFailure::NotConverged { residual_n }) => {
                 h *= 0.5;
-                cache.stale = true;
+                level.set_stale(true);
                 if h < settings.min_step_m {
                     return Err(DemError::NoConvergence {
                         step: records.len(),
@@ -292,10 +421,10 @@ pub fn run(
         }
         total_iterations += out.iterations;
         // A step that needed many iterations refactors before the next one.
-        cache.stale = out.iterations > 6;
+        level.set_stale(out.iterations > 6);
         // With no force on it the load body has lost contact and its position means nothing.
         let load_point_m = if out.load_n > 0.0 {
-            out.x[load_unknown]
+            out.load_point_m
         } else {
             last.load_point_m
         };
@@ -303,16 +432,24 @@ pub fn run(
             cmod_m: last.cmod_m + step,
             load_point_m,
         };
-        let record = commit(problem, &out, &last, at);
-        if let Some(dof) = out.x.iter().position(|v| !v.is_finite()) {
+        let record = commit(elements, &out, &last, at);
+        // A step that dissipates more than the work done on it jumped over a softening path
+        // (e.g. the last hinge bonds failing at once with no force left): retake it smaller.
+        let imbalance_grew = out.load_n < peak_n
+            && record.energy_balance_error() > last.energy_balance_error() + 2e-3;
+        if imbalance_grew && step > 4.0 * settings.min_step_m {
+            h = 0.5 * step;
+            continue;
+        }
+        if let Some(dof) = out.z.iter().position(|v| !v.is_finite()) {
             return Err(DemError::NonFinite { dof });
         }
-        track.dx = out.x.iter().zip(&track.x).map(|(a, b)| a - b).collect();
+        track.dx = out.z.iter().zip(&track.x).map(|(a, b)| a - b).collect();
         track.dp = out.load_n - track.load_n;
-        track.x = out.x;
+        track.x = out.z;
         track.load_n = out.load_n;
         track.last_step_m = step;
-        track.states = out.eval.states;
+        track.states = out.states;
         peak_n = peak_n.max(record.force_n);
         h = next_step(settings, step, out.iterations, track.dp.abs(), peak_n);
         records.push(record);
@@ -335,24 +472,26 @@ pub fn run(
     Ok(Run {
         records,
         iterations: total_iterations,
-        factorisations: cache.factorisations,
+        factorisations: level.factorisations(),
         stop,
-        displacement: system.map().expand(&track.x),
+        displacement: level
+            .displacement(&track.x, track.load_n)
+            .unwrap_or_default(),
         states: track.states,
-        unknowns: n,
+        unknowns: level.unknowns(),
     })
 }
 
-fn commit(problem: &Problem<'_>, out: &iteration::StepOutput, last: &Record, at: Point) -> Record {
+fn commit(elements: &[Element], out: &LevelOutput, last: &Record, at: Point) -> Record {
     let Point {
         cmod_m,
         load_point_m,
     } = at;
-    let states = &out.eval.states;
+    let states = &out.states;
     let mut dissipated_j = 0.0;
     let mut friction_j = 0.0;
     let mut failed_bonds = 0;
-    for (e, s) in problem.elements.iter().zip(states) {
+    for (e, s) in elements.iter().zip(states) {
         dissipated_j += e.dissipated_j(s);
         friction_j += Element::friction_j(s);
         failed_bonds += usize::from(e.is_failed(s));
@@ -363,7 +502,7 @@ fn commit(problem: &Problem<'_>, out: &iteration::StepOutput, last: &Record, at:
         force_n: out.load_n,
         load_point_m,
         external_work_j: last.external_work_j + work,
-        stored_j: out.eval.stored_j,
+        stored_j: out.stored_j,
         dissipated_j,
         friction_j,
         failed_bonds,

@@ -1,0 +1,444 @@
+//! Reduced level (DESIGN §3, level 3): everything but the nonlinear elements is linear, so it
+//! is condensed once and only the elements are iterated.
+//!
+//! Let K0 be the stiffness with every element at its nominal (undamaged, closed) stiffness D0,
+//! B the element gradients (δ = Bᵀu, two per element: normal and shear), e the load vector
+//! and g the CMOD gauge. The element forces F(δ) deviate from nominal by G = F − D0·δ, so
+//! equilibrium K_el·u + B·F = P·e reads K0·u = P·e − B·G, and with the condensed quantities
+//!
+//!   A = BᵀK0⁻¹B,  α = BᵀK0⁻¹e,  γ = BᵀK0⁻¹g,  c0 = gᵀK0⁻¹e,  β0 = eᵀK0⁻¹e
+//!
+//! the whole problem is, exactly,
+//!
+//!   δ = P·α − A·G(δ),   CMOD = P·c0 − γᵀG(δ),   Δ = P·β0 − αᵀG(δ),
+//!
+//! and the bulk's elastic energy is ½(P·Δ − δᵀG − δᵀD0δ). Only elements whose response
+//! differs from nominal (softened, open or sliding) have G ≠ 0, so each iteration solves a
+//! dense system on that active set alone. Condensing costs 2M + 1 solves with K0 (M elements);
+//! the result depends on geometry, packing and elastic springs only, so a calibration that
+//! changes strength or fracture energy reuses it.
+
+use faer::Mat;
+use faer::linalg::solvers::Solve;
+
+use crate::DOFS_PER_PARTICLE;
+use crate::contact::Response;
+use crate::dofs::Slot;
+use crate::element::{Element, ElementState};
+use crate::error::DemError;
+use crate::quasi_static::anderson::Anderson;
+use crate::quasi_static::iteration::StepFailure;
+use crate::quasi_static::system::{STIFFNESS_FLOOR, System};
+use crate::quasi_static::{Level, LevelInput, LevelOutput, Problem, gauge_vector};
+
+/// Newton iterations before a step falls back to secant iterations.
+const NEWTON_ITERATIONS: usize = 8;
+
+/// Columns solved together when condensing.
+const BATCH: usize = 48;
+
+/// The condensed operator of a problem.
+#[derive(Debug, Clone)]
+pub struct Condensed {
+    /// Number of element variables, 2 per element.
+    pub size: usize,
+    /// Nominal stiffness of each variable (N/m).
+    pub d0: Vec<f64>,
+    /// A = BᵀK0⁻¹B, row-major (m/N).
+    pub a: Vec<f64>,
+    /// α = BᵀK0⁻¹e (m/N).
+    pub alpha: Vec<f64>,
+    /// γ = BᵀK0⁻¹g (m/N).
+    pub gamma: Vec<f64>,
+    /// c0 = gᵀK0⁻¹e (m/N).
+    pub c0: f64,
+    /// β0 = eᵀK0⁻¹e (m/N).
+    pub beta0: f64,
+    /// Unknowns of the full system.
+    pub full_unknowns: usize,
+}
+
+/// Gradient of element variable `v` (0 normal, 1 shear) in unknown space, as (index, value).
+fn gradient(system: &System<'_>, e: &Element, v: usize) -> Vec<(usize, f64)> {
+    let g = if v == 0 {
+        e.geometry.normal_gradient()
+    } else {
+        e.geometry.shear_gradient()
+    };
+    let (a, b) = (DOFS_PER_PARTICLE * e.i, DOFS_PER_PARTICLE * e.j);
+    let dofs = [a, a + 1, a + 2, b, b + 1, b + 2];
+    let slots = system.map().slots();
+    dofs.iter()
+        .zip(g)
+        .filter_map(|(&k, gk)| match slots[k] {
+            Slot::Unknown(r, f) if gk != 0.0 => Some((r, f * gk)),
+            _ => None,
+        })
+        .collect()
+}
+
+fn sparse_dot(b: &[(usize, f64)], x: &[f64]) -> f64 {
+    b.iter().map(|(r, v)| v * x[*r]).sum()
+}
+
+/// Condenses a problem onto its elements.
+pub fn condense(problem: &Problem<'_>) -> Result<Condensed, DemError> {
+    faer::set_global_parallelism(faer::Par::Seq);
+    if problem
+        .constraints
+        .dofs()
+        .iter()
+        .any(|d| matches!(d, crate::Dof::Prescribed(v) if *v != 0.0))
+    {
+        return Err(DemError::invalid(
+            "constraints",
+            "the reduced level needs every prescribed displacement to be zero",
+        ));
+    }
+    let system = System::new(problem.assembly, problem.elements, problem.constraints)?;
+    let n = system.map().unknowns();
+    let load = system
+        .map()
+        .group_unknown(problem.load_group)
+        .ok_or_else(|| DemError::invalid("load_group", "no DOF is tied to the load group"))?;
+    let gauge = gauge_vector(&system, problem.gauge)?;
+    let nominal: Vec<Response> = problem
+        .elements
+        .iter()
+        .map(|e| {
+            let (kn, ks) = e.nominal_stiffness();
+            Response {
+                normal_stiffness_n_per_m: kn,
+                shear_stiffness_n_per_m: ks,
+                ..Response::default()
+            }
+        })
+        .collect();
+    let factor = system.factor(&nominal)?;
+    let grads: Vec<Vec<(usize, f64)>> = problem
+        .elements
+        .iter()
+        .flat_map(|e| [gradient(&system, e, 0), gradient(&system, e, 1)])
+        .collect();
+    let d0: Vec<f64> = problem
+        .elements
+        .iter()
+        .flat_map(|e| {
+            let (kn, ks) = e.nominal_stiffness();
+            [kn, ks]
+        })
+        .collect();
+    let size = grads.len();
+    // K0⁻¹e first, then K0⁻¹b_j in batches.
+    let mut e = vec![0.0; n];
+    e[load] = 1.0;
+    let mut first = [e];
+    factor.solve(&mut first);
+    let [ke] = first;
+    let alpha: Vec<f64> = grads.iter().map(|b| sparse_dot(b, &ke)).collect();
+    let mut a = vec![0.0; size * size];
+    let mut gamma = vec![0.0; size];
+    for start in (0..size).step_by(BATCH) {
+        let end = (start + BATCH).min(size);
+        let mut cols: Vec<Vec<f64>> = (start..end)
+            .map(|j| {
+                let mut c = vec![0.0; n];
+                for (r, v) in &grads[j] {
+                    c[*r] += v;
+                }
+                c
+            })
+            .collect();
+        factor.solve(&mut cols);
+        for (j, z) in (start..end).zip(&cols) {
+            gamma[j] = gauge.value(z) - gauge.offset_m;
+            for (i, b) in grads.iter().enumerate() {
+                a[i * size + j] = sparse_dot(b, z);
+            }
+        }
+    }
+    Ok(Condensed {
+        size,
+        d0,
+        a,
+        alpha,
+        gamma,
+        c0: gauge.value(&ke) - gauge.offset_m,
+        beta0: ke[load],
+        full_unknowns: n,
+    })
+}
+
+/// The reduced level: iterates the elements of a condensed problem.
+#[derive(Debug)]
+pub struct ReducedLevel<'a> {
+    condensed: &'a Condensed,
+    elements: &'a [Element],
+    /// Factorisations of the active-set system.
+    factorisations: usize,
+}
+
+impl<'a> ReducedLevel<'a> {
+    /// A level over `elements`, which must be the condensed problem's elements, in order, with
+    /// the same nominal stiffness (strengths and works may differ).
+    pub fn new(condensed: &'a Condensed, elements: &'a [Element]) -> Result<Self, DemError> {
+        let matches = elements.len() * 2 == condensed.size
+            && elements.iter().enumerate().all(|(m, e)| {
+                let (kn, ks) = e.nominal_stiffness();
+                kn == condensed.d0[2 * m] && ks == condensed.d0[2 * m + 1]
+            });
+        if !matches {
+            return Err(DemError::invalid(
+                "condensed",
+                "the elements do not match the condensed operator: condense again",
+            ));
+        }
+        Ok(Self {
+            condensed,
+            elements,
+            factorisations: 0,
+        })
+    }
+}
+
+/// Element forces, 2×2 iteration blocks (∂F/∂δ − D0) and trial states at δ.
+struct Eval {
+    force: Vec<f64>,
+    blocks: Vec<[[f64; 2]; 2]>,
+    states: Vec<ElementState>,
+    stored_j: f64,
+}
+
+/// How the active-set system is linearised.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Linearisation {
+    /// Consistent tangent by forward differences: quadratic convergence where smooth.
+    Tangent,
+    /// Secant stiffness: slower, but always positive.
+    Secant,
+}
+
+fn evaluate(
+    elements: &[Element],
+    delta: &[f64],
+    committed: &[ElementState],
+    d0: &[f64],
+    mode: Linearisation,
+) -> Eval {
+    let m = elements.len();
+    let mut out = Eval {
+        force: vec![0.0; 2 * m],
+        blocks: vec![[[0.0; 2]; 2]; m],
+        states: Vec::with_capacity(m),
+        stored_j: 0.0,
+    };
+    for (k, (e, s)) in elements.iter().zip(committed).enumerate() {
+        let (dn, ds) = (delta[2 * k], delta[2 * k + 1]);
+        let (r, next) = e.evaluate_relative(dn, ds, *s);
+        out.force[2 * k] = r.normal_n;
+        out.force[2 * k + 1] = r.shear_n;
+        out.stored_j += r.stored_j;
+        out.states.push(next);
+        let (kn0, ks0) = (d0[2 * k], d0[2 * k + 1]);
+        let nominal = r.normal_n == kn0 * dn && r.shear_n == ks0 * ds;
+        let block = if nominal {
+            [[0.0; 2]; 2]
+        } else if mode == Linearisation::Tangent {
+            let eps = (1e-7 * (dn.abs() + ds.abs())).max(1e-14);
+            let (rn, _) = e.evaluate_relative(dn + eps, ds, *s);
+            let (rs, _) = e.evaluate_relative(dn, ds + eps, *s);
+            [
+                [
+                    (rn.normal_n - r.normal_n) / eps - kn0,
+                    (rs.normal_n - r.normal_n) / eps,
+                ],
+                [
+                    (rn.shear_n - r.shear_n) / eps,
+                    (rs.shear_n - r.shear_n) / eps - ks0,
+                ],
+            ]
+        } else {
+            let kn = r.normal_stiffness_n_per_m.max(STIFFNESS_FLOOR * kn0);
+            let ks = r.shear_stiffness_n_per_m.max(STIFFNESS_FLOOR * ks0);
+            [[kn - kn0, 0.0], [0.0, ks - ks0]]
+        };
+        out.blocks[k] = block;
+    }
+    out
+}
+
+impl Level for ReducedLevel<'_> {
+    fn state_len(&self) -> usize {
+        self.condensed.size
+    }
+
+    fn unknowns(&self) -> usize {
+        self.condensed.size
+    }
+
+    fn set_stale(&mut self, _stale: bool) {}
+
+    fn factorisations(&self) -> usize {
+        self.factorisations
+    }
+
+    fn displacement(&self, _z: &[f64], _load_n: f64) -> Option<Vec<f64>> {
+        None
+    }
+
+    fn solve_step(&mut self, input: LevelInput<'_>) -> Result<LevelOutput, StepFailure> {
+        let c = self.condensed;
+        let n = c.size;
+        let LevelInput {
+            target_m,
+            z: mut delta,
+            load_n: mut p,
+            committed,
+            tolerance_n,
+            max_iterations,
+        } = input;
+        let mut aa = Anderson::new(6);
+        let mut mode = Linearisation::Tangent;
+        let mut residual_n = f64::INFINITY;
+        let mut rising = 0;
+        for it in 0..=max_iterations {
+            let ev = evaluate(self.elements, &delta, committed, &c.d0, mode);
+            let g: Vec<f64> = (0..n).map(|i| ev.force[i] - c.d0[i] * delta[i]).collect();
+            let active: Vec<usize> = (0..self.elements.len())
+                .filter(|&k| {
+                    g[2 * k] != 0.0 || g[2 * k + 1] != 0.0 || ev.blocks[k] != [[0.0; 2]; 2]
+                })
+                .collect();
+            let vars: Vec<usize> = active.iter().flat_map(|&k| [2 * k, 2 * k + 1]).collect();
+            // R1 = δ − Pα + A·G (over the active columns of G), R2 = P·c0 − γᵀG − c*.
+            let mut r1: Vec<f64> = (0..n).map(|i| delta[i] - p * c.alpha[i]).collect();
+            for (i, ri) in r1.iter_mut().enumerate() {
+                let row = &c.a[i * n..(i + 1) * n];
+                *ri += vars.iter().map(|&j| row[j] * g[j]).sum::<f64>();
+            }
+            let r2 = p * c.c0 - vars.iter().map(|&j| c.gamma[j] * g[j]).sum::<f64>() - target_m;
+            let previous_n = residual_n;
+            residual_n = (0..n).map(|i| (c.d0[i] * r1[i]).abs()).fold(0.0, f64::max);
+            if !residual_n.is_finite() || !p.is_finite() {
+                return Err(StepFailure::NotConverged { residual_n });
+            }
+            // The CMOD condition is nonlinear here (through G): hold it to what the force
+            // tolerance means in CMOD.
+            let cmod_tolerance_m = 1e-9 * target_m.abs() + tolerance_n * c.c0.abs();
+            if it > 0 && residual_n <= tolerance_n && r2.abs() <= cmod_tolerance_m {
+                let load_point_m =
+                    p * c.beta0 - vars.iter().map(|&j| c.alpha[j] * g[j]).sum::<f64>();
+                let dgd: f64 = (0..n).map(|i| delta[i] * (g[i] + c.d0[i] * delta[i])).sum();
+                let bulk_j = 0.5 * (p * load_point_m - dgd);
+                return Ok(LevelOutput {
+                    z: delta,
+                    load_n: p,
+                    states: ev.states,
+                    stored_j: ev.stored_j + bulk_j,
+                    load_point_m,
+                    iterations: it,
+                });
+            }
+            if it == max_iterations {
+                break;
+            }
+            // Newton with the tangent until the residual stops falling, then secant steps
+            // with Anderson acceleration.
+            rising = if residual_n > previous_n {
+                rising + 1
+            } else {
+                0
+            };
+            // (or cycles, as a contact flipping between open and closed makes it do).
+            if mode == Linearisation::Tangent && (rising >= 2 || it >= NEWTON_ITERATIONS) {
+                mode = Linearisation::Secant;
+                continue;
+            }
+            let (ds, dp) = self.active_step(&active, &ev.blocks, &r1, r2)?;
+            // Inactive rows: Δδ_N = −R1_N − A_NS·(H_S Δδ_S) + α_N·ΔP.
+            let hd: Vec<(usize, f64)> = active
+                .iter()
+                .enumerate()
+                .flat_map(|(q, &k)| {
+                    let b = ev.blocks[k];
+                    let (x, y) = (ds[2 * q], ds[2 * q + 1]);
+                    [
+                        (2 * k, b[0][0] * x + b[0][1] * y),
+                        (2 * k + 1, b[1][0] * x + b[1][1] * y),
+                    ]
+                })
+                .collect();
+            let mut step: Vec<f64> = (0..n)
+                .map(|i| {
+                    let row = &c.a[i * n..(i + 1) * n];
+                    -r1[i] - hd.iter().map(|(j, v)| row[*j] * v).sum::<f64>() + c.alpha[i] * dp
+                })
+                .collect();
+            for (&j, d) in vars.iter().zip(&ds) {
+                step[j] = *d;
+            }
+            if mode == Linearisation::Tangent {
+                for (x, s) in delta.iter_mut().zip(&step) {
+                    *x += s;
+                }
+                p += dp;
+            } else {
+                step.push(dp);
+                let mut gz: Vec<f64> = delta.iter().zip(&step).map(|(x, s)| x + s).collect();
+                gz.push(p + dp);
+                let mut next = aa.next(gz, step);
+                p = next.pop().unwrap_or(p);
+                delta = next;
+            }
+        }
+        Err(StepFailure::NotConverged { residual_n })
+    }
+}
+
+impl ReducedLevel<'_> {
+    /// Solves the bordered active-set system for (Δδ_S, ΔP), H_S block-diagonal:
+    /// (I + A_SS·H_S)Δδ_S − α_S ΔP = −R1_S,  −γ_Sᵀ·H_S·Δδ_S + c0 ΔP = −R2.
+    fn active_step(
+        &mut self,
+        active: &[usize],
+        blocks: &[[[f64; 2]; 2]],
+        r1: &[f64],
+        r2: f64,
+    ) -> Result<(Vec<f64>, f64), StepFailure> {
+        let c = self.condensed;
+        let n = c.size;
+        let s = 2 * active.len();
+        let var = |q: usize| 2 * active[q / 2] + q % 2;
+        let mut m = Mat::<f64>::zeros(s + 1, s + 1);
+        for r in 0..s {
+            let i = var(r);
+            for (q, &k) in active.iter().enumerate() {
+                let b = blocks[k];
+                let (a0, a1) = (c.a[i * n + 2 * k], c.a[i * n + 2 * k + 1]);
+                m[(r, 2 * q)] = a0 * b[0][0] + a1 * b[1][0];
+                m[(r, 2 * q + 1)] = a0 * b[0][1] + a1 * b[1][1];
+            }
+            m[(r, r)] += 1.0;
+            m[(r, s)] = -c.alpha[i];
+        }
+        for (q, &k) in active.iter().enumerate() {
+            let b = blocks[k];
+            let (g0, g1) = (c.gamma[2 * k], c.gamma[2 * k + 1]);
+            m[(s, 2 * q)] = -(g0 * b[0][0] + g1 * b[1][0]);
+            m[(s, 2 * q + 1)] = -(g0 * b[0][1] + g1 * b[1][1]);
+        }
+        m[(s, s)] = c.c0;
+        let mut rhs = Mat::<f64>::from_fn(s + 1, 1, |r, _| if r < s { -r1[var(r)] } else { -r2 });
+        let lu = m.partial_piv_lu();
+        lu.solve_in_place(rhs.as_mut());
+        self.factorisations += 1;
+        let ds: Vec<f64> = (0..s).map(|r| rhs[(r, 0)]).collect();
+        let dp = rhs[(s, 0)];
+        if !dp.is_finite() || ds.iter().any(|v| !v.is_finite()) {
+            return Err(StepFailure::NotConverged {
+                residual_n: f64::INFINITY,
+            });
+        }
+        Ok((ds, dp))
+    }
+}

@@ -1,0 +1,80 @@
+//! The reduced level against the full quasi-static level (issue 5): on a ligament region the
+//! condensation is exact, so the curves must agree to solver tolerance.
+
+use fracfit_specimen::Scene;
+use fracfit_specimen::simulate::{Summary, simulate};
+
+fn example(name: &str) -> String {
+    let path = format!("{}/../examples/{name}", env!("CARGO_MANIFEST_DIR"));
+    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"))
+}
+
+fn summary(name: &str, level: &str, set: &[&str]) -> Summary {
+    let mut all: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+    all.push(format!("solver.level={level}"));
+    // Same small steps for both, so the curves are compared point by point, not by sampling.
+    all.push("solver.max_step_mm=0.005".into());
+    let scene = Scene::parse(&example(name), &all).expect("scene");
+    simulate(&scene, &mut |_| {}).expect("run").summary
+}
+
+/// RMS and largest difference of `b` interpolated at `a`'s CMODs, in % of `a`'s peak.
+fn curve_difference(a: &[[f64; 2]], b: &[[f64; 2]]) -> (f64, f64) {
+    let peak = a.iter().map(|p| p[1]).fold(0.0, f64::max);
+    let mut sq = 0.0;
+    let mut worst: f64 = 0.0;
+    let mut count = 0;
+    for p in a {
+        let Some(k) = b.iter().position(|q| q[0] >= p[0]) else {
+            continue;
+        };
+        let y = if k == 0 {
+            b[0][1]
+        } else {
+            let (q0, q1) = (b[k - 1], b[k]);
+            q0[1] + (q1[1] - q0[1]) * (p[0] - q0[0]) / (q1[0] - q0[0])
+        };
+        let d = 100.0 * (y - p[1]) / peak;
+        sq += d * d;
+        worst = worst.max(d.abs());
+        count += 1;
+    }
+    ((sq / count as f64).sqrt(), worst)
+}
+
+#[test]
+fn reduced_matches_full_on_the_ligament_of_dct_and_seb() {
+    for (name, set) in [
+        ("dct_homogeneous.json", vec!["packing.radius_mm=1.0"]),
+        ("seb_gregoire2013.json", vec!["packing.radius_mm=1.0"]),
+    ] {
+        let full = summary(name, "full", &set);
+        let reduced = summary(name, "reduced", &set);
+        assert_eq!(full.solver, "quasi-static full");
+        assert_eq!(reduced.solver, "quasi-static reduced");
+        let (rms, worst) = curve_difference(&full.curve, &reduced.curve);
+        let peak = (reduced.peak_force_n / full.peak_force_n - 1.0).abs() * 100.0;
+        println!(
+            "{name}: RMS {rms:.4} %, worst {worst:.4} % of peak, peak {peak:.4} %; full {:.2} s, reduced {:.2} s + setup {:.2} s",
+            full.wall_s - full.setup_s,
+            reduced.wall_s - reduced.setup_s,
+            reduced.setup_s
+        );
+        assert!(rms <= 0.1, "{name}: curves differ by {rms} % RMS of peak");
+        assert!(peak <= 0.1, "{name}: peaks differ by {peak} %");
+        let gf = (reduced.work_of_fracture_j_m2 / full.work_of_fracture_j_m2 - 1.0).abs();
+        assert!(gf <= 1e-3, "{name}: work of fracture differs by {gf}");
+    }
+}
+
+#[test]
+fn auto_picks_reduced_for_a_ligament_and_full_everywhere() {
+    let scene = Scene::parse(&example("dct_homogeneous.json"), &[]).expect("scene");
+    assert_eq!(scene.level(), fracfit_specimen::scene::SolverLevel::Reduced);
+    let scene = Scene::parse(
+        &example("dct_homogeneous.json"),
+        &["fracture_region=everywhere".into()],
+    )
+    .expect("scene");
+    assert_eq!(scene.level(), fracfit_specimen::scene::SolverLevel::Full);
+}
