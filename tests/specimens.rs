@@ -332,3 +332,20 @@ fn regression_pins_seated_on_the_whole_rim_diverged() {
         first.iterations
     );
 }
+
+/// The reduced level took the last hinge bonds of the broken SE(B) from intact to failed in one
+/// step with no force left, dissipating energy no work had supplied (balance 2.7 %). Steps
+/// whose imbalance grows past the peak are now retaken smaller.
+#[test]
+fn regression_reduced_level_skipped_the_last_hinge_bonds() {
+    let sim = run(
+        "seb_gregoire2013.json",
+        &[
+            "packing.radius_mm=0.5",
+            "solver.level=reduced",
+            "loading.stop_force_kn=0.001",
+            "loading.max_cmod_mm=5",
+        ],
+    );
+    assert_clean(&sim, "SE(B) reduced");
+}
