@@ -78,3 +78,39 @@ fn auto_picks_reduced_for_a_ligament_and_full_everywhere() {
     .expect("scene");
     assert_eq!(scene.level(), fracfit_specimen::scene::SolverLevel::Full);
 }
+
+#[test]
+fn everywhere_region_grows_until_no_condensed_bond_is_near_its_strength_and_matches_full() {
+    let set = [
+        "packing.radius_mm=1.5",
+        "fracture_region=everywhere",
+        "loading.max_cmod_mm=0.12",
+    ];
+    let full = summary("dct_homogeneous.json", "full", &set);
+    let reduced = summary("dct_homogeneous.json", "reduced", &set);
+    let worst = reduced
+        .max_utilisation_outside
+        .expect("a growing region reports its utilisation");
+    println!(
+        "everywhere, R = 1.5 mm: {} rounds, {} of {} bonds cohesive, worst condensed utilisation {worst:.3}; force {:.2} vs {:.2} N",
+        reduced.growth_rounds,
+        reduced.cohesive_bonds,
+        full.cohesive_bonds,
+        reduced.final_force_n,
+        full.final_force_n
+    );
+    assert!(
+        reduced.growth_rounds > 1,
+        "the starting band alone should not be enough"
+    );
+    assert!(
+        worst <= 0.8,
+        "a condensed bond reached {worst} of its strength"
+    );
+    assert!(reduced.cohesive_bonds < full.cohesive_bonds);
+    let (rms, _) = curve_difference(&full.curve, &reduced.curve);
+    assert!(
+        rms <= 1.0,
+        "everywhere: curves differ by {rms} % RMS of peak"
+    );
+}

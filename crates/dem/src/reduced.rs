@@ -22,10 +22,13 @@ use faer::Mat;
 use faer::linalg::solvers::Solve;
 
 use crate::DOFS_PER_PARTICLE;
+use crate::SpringStiffness;
 use crate::contact::Response;
-use crate::dofs::Slot;
+use crate::dofs::{DofMap, Slot};
 use crate::element::{Element, ElementState};
 use crate::error::DemError;
+use crate::factor::Factor;
+use crate::kinematics::BondGeometry;
 use crate::quasi_static::anderson::Anderson;
 use crate::quasi_static::iteration::StepFailure;
 use crate::quasi_static::system::{STIFFNESS_FLOOR, System};
@@ -56,6 +59,95 @@ pub struct Condensed {
     pub beta0: f64,
     /// Unknowns of the full system.
     pub full_unknowns: usize,
+    /// What it takes to recover the full displacement field.
+    recovery: Recovery,
+}
+
+/// K0's factor and the element gradients, to rebuild u = K0⁻¹(P·e − B·G).
+#[derive(Debug, Clone)]
+struct Recovery {
+    factor: Factor,
+    map: DofMap,
+    grads: Vec<Vec<(usize, f64)>>,
+    load: usize,
+}
+
+impl Condensed {
+    /// Global displacements at element variables `delta` and load `load_n`, the elements
+    /// being in `states` (one sparse solve).
+    pub fn displacement(
+        &self,
+        elements: &[Element],
+        delta: &[f64],
+        load_n: f64,
+        states: &[ElementState],
+    ) -> Vec<f64> {
+        let r = &self.recovery;
+        let mut rhs = vec![0.0; r.map.unknowns()];
+        rhs[r.load] = load_n;
+        for (k, (e, s)) in elements.iter().zip(states).enumerate() {
+            let (resp, _) = e.evaluate_relative(delta[2 * k], delta[2 * k + 1], *s);
+            let g = [
+                resp.normal_n - self.d0[2 * k] * delta[2 * k],
+                resp.shear_n - self.d0[2 * k + 1] * delta[2 * k + 1],
+            ];
+            for (v, gv) in g.iter().enumerate() {
+                if *gv != 0.0 {
+                    for (row, b) in &r.grads[2 * k + v] {
+                        rhs[*row] -= b * gv;
+                    }
+                }
+            }
+        }
+        let mut cols = [rhs];
+        r.factor.solve(&mut cols);
+        let [x] = cols;
+        r.map.expand(&x)
+    }
+}
+
+/// Bonds left out of the elements (condensed as elastic) whose utilisation is watched: the
+/// largest effective force over strength, kn·δe/S, over the run.
+#[derive(Debug, Clone)]
+pub struct Monitor {
+    /// Watched bonds: geometry, springs (N/m) and strength (N).
+    pub bonds: Vec<(usize, usize, BondGeometry, SpringStiffness, f64)>,
+    /// Largest utilisation of each so far.
+    pub utilisation: Vec<f64>,
+}
+
+impl Monitor {
+    /// Watches `bonds` (particle i, particle j, springs, strength S in N).
+    pub fn new(
+        particles: &crate::Particles,
+        bonds: &[(usize, usize, SpringStiffness, f64)],
+    ) -> Self {
+        let bonds: Vec<_> = bonds
+            .iter()
+            .filter_map(|&(i, j, k, s)| {
+                BondGeometry::new(
+                    [particles.x_m[i], particles.y_m[i]],
+                    [particles.x_m[j], particles.y_m[j]],
+                    particles.radius_m[i],
+                    particles.radius_m[j],
+                )
+                .map(|g| (i, j, g, k, s))
+            })
+            .collect();
+        let utilisation = vec![0.0; bonds.len()];
+        Self { bonds, utilisation }
+    }
+
+    fn update(&mut self, u: &[f64]) {
+        for ((i, j, g, k, s), best) in self.bonds.iter().zip(self.utilisation.iter_mut()) {
+            let (a, b) = (DOFS_PER_PARTICLE * i, DOFS_PER_PARTICLE * j);
+            let q = [u[a], u[a + 1], u[a + 2], u[b], u[b + 1], u[b + 2]];
+            let r = g.linear(&q);
+            let t = r.normal_m.max(0.0);
+            let de = (t * t + k.ks_n_per_m / k.kn_n_per_m * r.shear_m * r.shear_m).sqrt();
+            *best = best.max(k.kn_n_per_m * de / s);
+        }
+    }
 }
 
 /// Gradient of element variable `v` (0 normal, 1 shear) in unknown space, as (index, value).
@@ -157,7 +249,14 @@ pub fn condense(problem: &Problem<'_>) -> Result<Condensed, DemError> {
             }
         }
     }
+    let recovery = Recovery {
+        factor,
+        map: system.map().clone(),
+        grads,
+        load,
+    };
     Ok(Condensed {
+        recovery,
         size,
         d0,
         a,
@@ -174,6 +273,8 @@ pub fn condense(problem: &Problem<'_>) -> Result<Condensed, DemError> {
 pub struct ReducedLevel<'a> {
     condensed: &'a Condensed,
     elements: &'a [Element],
+    /// Condensed bonds to watch, if any.
+    pub monitor: Option<Monitor>,
     /// Factorisations of the active-set system.
     factorisations: usize,
 }
@@ -196,6 +297,7 @@ impl<'a> ReducedLevel<'a> {
         Ok(Self {
             condensed,
             elements,
+            monitor: None,
             factorisations: 0,
         })
     }
@@ -277,6 +379,15 @@ impl Level for ReducedLevel<'_> {
     }
 
     fn set_stale(&mut self, _stale: bool) {}
+
+    fn committed(&mut self, out: &LevelOutput) {
+        if let Some(m) = self.monitor.as_mut() {
+            let u = self
+                .condensed
+                .displacement(self.elements, &out.z, out.load_n, &out.states);
+            m.update(&u);
+        }
+    }
 
     fn factorisations(&self) -> usize {
         self.factorisations

@@ -1,6 +1,8 @@
 //! What the DC(T) and SE(B) builders share: the crack line, the notch, bond classification,
 //! rigid bodies seated on the specimen, and the finished model.
 
+use std::collections::BTreeSet;
+
 use fracfit_dem::constraints::{Component, GroupId};
 use fracfit_dem::contact::FrictionalContact;
 use fracfit_dem::element::{Element, ElementLaw};
@@ -71,6 +73,7 @@ impl CrackLine {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Kind {
     Elastic,
+    Watched,
     Cohesive,
     Cut,
 }
@@ -82,6 +85,8 @@ pub struct Bonds {
     pub elastic: Vec<Bond>,
     /// Cohesive elements.
     pub cohesive: Vec<Element>,
+    /// Elastic bonds that could fail, with springs and strength (N), for a growing region.
+    pub watched: Vec<(usize, usize, SpringStiffness, f64)>,
     /// Largest bond strength (N).
     pub max_strength_n: f64,
 }
@@ -96,19 +101,47 @@ pub enum WorkRule {
     ShareLigament,
 }
 
+/// For the reduced level on an `"everywhere"` region: the bonds that start cohesive (a band
+/// about the crack line, plus those added by growth); the rest are condensed and watched.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Growth {
+    /// Half-width of the initial band about the crack line (m).
+    pub half_width_m: f64,
+    /// Pairs added to the cohesive set.
+    pub extra: BTreeSet<(usize, usize)>,
+}
+
+/// How to bond a packing.
+#[derive(Debug, Clone, Copy)]
+pub struct Plan<'g> {
+    /// Where bonds may fail.
+    pub region: FractureRegion,
+    /// Packing.
+    pub arrangement: Arrangement,
+    /// Work-to-failure rule.
+    pub work_rule: WorkRule,
+    /// Band and growth for a reduced `"everywhere"` run; None makes every bond cohesive.
+    pub growth: Option<&'g Growth>,
+}
+
 /// Bonds every touching pair: cut across the notch, cohesive per the region, else elastic.
 pub fn bond_packing(
     particles: &Particles,
     crack: &CrackLine,
-    region: FractureRegion,
-    arrangement: Arrangement,
     rule: &FractureInputs,
-    work_rule: WorkRule,
+    plan: &Plan<'_>,
 ) -> Result<Bonds, SceneError> {
+    let Plan {
+        region,
+        arrangement,
+        work_rule,
+        growth,
+    } = *plan;
     let max_strength_n = rule.max_bond_strength_n(arrangement, crack.normal);
     let mut out = Bonds {
         elastic: Vec::new(),
         cohesive: Vec::new(),
+        watched: Vec::new(),
         max_strength_n,
     };
     let pairs = touching_pairs(particles, CONTACT_TOLERANCE);
@@ -126,7 +159,16 @@ pub fn bond_packing(
             let kind = match (crosses, region) {
                 (true, _) if mid < crack.tip_m => Kind::Cut,
                 (true, _) => Kind::Cohesive,
-                (false, FractureRegion::Everywhere) => Kind::Cohesive,
+                (false, FractureRegion::Everywhere) => match growth {
+                    Some(g)
+                        if crack.across(0.5 * (xi + xj), 0.5 * (yi + yj)).abs()
+                            > g.half_width_m
+                            && !g.extra.contains(&(i, j)) =>
+                    {
+                        Kind::Watched
+                    }
+                    _ => Kind::Cohesive,
+                },
                 (false, FractureRegion::Ligament) => Kind::Elastic,
             };
             (kind, crosses && kind == Kind::Cohesive)
@@ -148,6 +190,14 @@ pub fn bond_packing(
         );
         match kind {
             Kind::Cut => {}
+            Kind::Watched => {
+                out.watched.push((i, j, rule.springs, max_strength_n));
+                out.elastic.push(Bond {
+                    i,
+                    j,
+                    springs: rule.springs,
+                });
+            }
             Kind::Elastic => out.elastic.push(Bond {
                 i,
                 j,
@@ -279,6 +329,8 @@ pub struct Model {
     pub max_strength_n: f64,
     /// Packing used.
     pub arrangement: Arrangement,
+    /// Elastic bonds that could fail (growing region), with springs and strength (N).
+    pub watched: Vec<(usize, usize, SpringStiffness, f64)>,
 }
 
 /// The micro ↔ macro rule's inputs from a scene, for thickness `thickness_m`.

@@ -14,7 +14,7 @@ use fracfit_dem::constraints::Component;
 use fracfit_dem::{Assembly, Constraints};
 
 use crate::build::{
-    CrackLine, Model, RigidDisk, WorkRule, bond_packing, fix_rotations_without_shear,
+    CrackLine, Growth, Model, Plan, RigidDisk, WorkRule, bond_packing, fix_rotations_without_shear,
     fracture_inputs, gauge_pair, nearest, rigid_contact, seat,
 };
 use crate::packing::{Rect, fill_region_anchored};
@@ -102,7 +102,7 @@ pub fn validate(g: &DctGeometry, radius_mm: f64) -> Result<(), SceneError> {
 }
 
 /// Builds the DC(T) model.
-pub fn build(scene: &Scene, g: &DctGeometry) -> Result<Model, SceneError> {
+pub fn build(scene: &Scene, growth: Option<&Growth>, g: &DctGeometry) -> Result<Model, SceneError> {
     let radius = mm(scene.packing.radius_mm);
     let t = mm(g.thickness_mm);
     let arrangement = scene.arrangement();
@@ -135,14 +135,13 @@ pub fn build(scene: &Scene, g: &DctGeometry) -> Result<Model, SceneError> {
     let mut particles = fill_region_anchored(arrangement, radius, bounds, anchor, inside)?;
     let rule = fracture_inputs(scene, t)?;
     let springs = rule.springs;
-    let bonds = bond_packing(
-        &particles,
-        &crack,
-        scene.fracture_region,
+    let plan = Plan {
+        region: scene.fracture_region,
         arrangement,
-        &rule,
-        WorkRule::ShareLigament,
-    )?;
+        work_rule: WorkRule::ShareLigament,
+        growth,
+    };
+    let bonds = bond_packing(&particles, &crack, &rule, &plan)?;
     let count = particles.len();
     let gauge_at = |sign: f64| {
         nearest(
@@ -205,5 +204,6 @@ pub fn build(scene: &Scene, g: &DctGeometry) -> Result<Model, SceneError> {
         thickness_m: t,
         max_strength_n: bonds.max_strength_n,
         arrangement,
+        watched: bonds.watched,
     })
 }

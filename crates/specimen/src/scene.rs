@@ -317,7 +317,7 @@ impl Default for LoadingSpec {
 #[serde(rename_all = "lowercase")]
 pub enum SolverLevel {
     /// The cheapest level that is exact for the scene: reduced for a `"ligament"` region,
-    /// full otherwise.
+    /// full otherwise (the growing region is not yet fast enough to be the default).
     #[default]
     Auto,
     /// Quasi-static on every particle's DOFs.
@@ -347,6 +347,12 @@ pub struct SolverSpec {
     pub max_force_change: f64,
     /// Safety cap on steps.
     pub max_steps: usize,
+    /// Reduced `"everywhere"`: half-width of the starting band about the crack line (mm).
+    pub band_mm: f64,
+    /// Reduced `"everywhere"`: grow where a condensed bond's force over strength passes this.
+    pub growth_threshold: f64,
+    /// Reduced `"everywhere"`: most runs before giving up growing (the result says so).
+    pub max_growth_rounds: usize,
 }
 
 impl Default for SolverSpec {
@@ -360,6 +366,9 @@ impl Default for SolverSpec {
             max_iterations: 60,
             max_force_change: 0.04,
             max_steps: 5000,
+            band_mm: 3.0,
+            growth_threshold: 0.8,
+            max_growth_rounds: 8,
         }
     }
 }
@@ -478,6 +487,8 @@ impl Scene {
         positive("solver.min_step_mm", s.min_step_mm)?;
         positive("solver.tolerance", s.tolerance)?;
         positive("solver.max_force_change", s.max_force_change)?;
+        positive("solver.band_mm", s.band_mm)?;
+        positive("solver.growth_threshold", s.growth_threshold)?;
         if s.max_iterations == 0 {
             return Err(SceneError::field(
                 "solver.max_iterations",

@@ -13,7 +13,7 @@ use fracfit_dem::contact::FrictionalContact;
 use fracfit_dem::{Assembly, Constraints};
 
 use crate::build::{
-    CrackLine, Model, RigidDisk, WorkRule, bond_packing, fix_rotations_without_shear,
+    CrackLine, Growth, Model, Plan, RigidDisk, WorkRule, bond_packing, fix_rotations_without_shear,
     fracture_inputs, gauge_pair, nearest, rigid_contact, seat,
 };
 use crate::packing::{Rect, fill_region_anchored};
@@ -80,7 +80,7 @@ pub fn validate(g: &SebGeometry, radius_mm: f64) -> Result<(), SceneError> {
 }
 
 /// Builds the SE(B) model.
-pub fn build(scene: &Scene, g: &SebGeometry) -> Result<Model, SceneError> {
+pub fn build(scene: &Scene, growth: Option<&Growth>, g: &SebGeometry) -> Result<Model, SceneError> {
     let radius = mm(scene.packing.radius_mm);
     let t = mm(g.thickness_mm);
     let arrangement = scene.arrangement();
@@ -110,14 +110,13 @@ pub fn build(scene: &Scene, g: &SebGeometry) -> Result<Model, SceneError> {
     let mut particles = fill_region_anchored(arrangement, radius, bounds, anchor, inside)?;
     let rule = fracture_inputs(scene, t)?;
     let springs = rule.springs;
-    let bonds = bond_packing(
-        &particles,
-        &crack,
-        scene.fracture_region,
+    let plan = Plan {
+        region: scene.fracture_region,
         arrangement,
-        &rule,
-        WorkRule::ShareLigament,
-    )?;
+        work_rule: WorkRule::ShareLigament,
+        growth,
+    };
+    let bonds = bond_packing(&particles, &crack, &rule, &plan)?;
     let count = particles.len();
     let half = g
         .cmod_gauge_half_distance_mm
@@ -200,5 +199,6 @@ pub fn build(scene: &Scene, g: &SebGeometry) -> Result<Model, SceneError> {
         thickness_m: t,
         max_strength_n: bonds.max_strength_n,
         arrangement,
+        watched: bonds.watched,
     })
 }

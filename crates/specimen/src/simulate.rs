@@ -8,7 +8,7 @@ use fracfit_dem::quasi_static::{self, Progress, Record, Settings, StopReason};
 use fracfit_dem::reduced;
 use serde::Serialize;
 
-use crate::build::Model;
+use crate::build::{Growth, Model};
 use crate::scene::{Scene, SceneError, SolverLevel, SpecimenSpec, mm};
 
 /// Why a simulation failed.
@@ -50,6 +50,11 @@ pub struct Summary {
     pub solver: String,
     /// One-time setup (condensation) of the reduced level (s); 0 for the full level.
     pub setup_s: f64,
+    /// Runs of the reduced level (more than one when the region grew).
+    pub growth_rounds: usize,
+    /// Largest force over strength of the condensed bonds that could fail (a growing
+    /// region); below the threshold the reduction is exact for them.
+    pub max_utilisation_outside: Option<f64>,
     /// Fracture region.
     pub fracture_region: String,
     /// Packing arrangement.
@@ -113,12 +118,100 @@ pub struct Simulation {
     pub records: Vec<Record>,
 }
 
-/// Builds the model of a scene.
+/// Builds the model of a scene, every region bond cohesive.
 pub fn build(scene: &Scene) -> Result<Model, SceneError> {
+    build_with(scene, None)
+}
+
+/// Builds the model of a scene with a band-and-growth cohesive set (reduced `"everywhere"`).
+pub fn build_with(scene: &Scene, growth: Option<&Growth>) -> Result<Model, SceneError> {
     match &scene.specimen {
-        SpecimenSpec::Dct(g) => crate::dct::build(scene, g),
-        SpecimenSpec::Seb(g) => crate::seb::build(scene, g),
+        SpecimenSpec::Dct(g) => crate::dct::build(scene, growth, g),
+        SpecimenSpec::Seb(g) => crate::seb::build(scene, growth, g),
     }
+}
+
+/// A finished run with what the level reports about itself.
+struct Solved {
+    model: Model,
+    run: quasi_static::Run,
+    setup_s: f64,
+    rounds: usize,
+    max_utilisation_outside: Option<f64>,
+}
+
+fn problem_of(model: &Model) -> quasi_static::Problem<'_> {
+    quasi_static::Problem {
+        assembly: &model.assembly,
+        elements: &model.elements,
+        constraints: &model.constraints,
+        load_group: model.load_group,
+        gauge: &model.gauge,
+    }
+}
+
+/// Reduced runs, growing the cohesive region wherever a condensed bond passes the
+/// threshold, until none does (or the round limit, which is reported).
+fn solve_reduced(
+    scene: &Scene,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Solved, SimulateError> {
+    let everywhere = scene.fracture_region == crate::scene::FractureRegion::Everywhere;
+    let mut growth = Growth {
+        half_width_m: mm(scene.solver.band_mm),
+        extra: Default::default(),
+    };
+    let mut setup_s = 0.0;
+    for round in 1..=scene.solver.max_growth_rounds.max(1) {
+        let model = build_with(scene, everywhere.then_some(&growth))?;
+        let settings = settings(scene, &model);
+        let t = Instant::now();
+        let condensed = reduced::condense(&problem_of(&model))?;
+        setup_s += t.elapsed().as_secs_f64();
+        let mut level = reduced::ReducedLevel::new(&condensed, &model.elements)?;
+        if everywhere {
+            level.monitor = Some(reduced::Monitor::new(
+                &model.assembly.particles,
+                &model.watched,
+            ));
+        }
+        let run = quasi_static::drive(&mut level, &model.elements, &settings, progress)?;
+        let Some(monitor) = level.monitor.take() else {
+            return Ok(Solved {
+                model,
+                run,
+                setup_s,
+                rounds: round,
+                max_utilisation_outside: None,
+            });
+        };
+        let worst = monitor.utilisation.iter().copied().fold(0.0, f64::max);
+        let over: Vec<(usize, usize)> = monitor
+            .bonds
+            .iter()
+            .zip(&monitor.utilisation)
+            .filter(|(_, u)| **u > scene.solver.growth_threshold)
+            .map(|(b, _)| (b.0, b.1))
+            .collect();
+        if over.is_empty() || round == scene.solver.max_growth_rounds {
+            return Ok(Solved {
+                model,
+                run,
+                setup_s,
+                rounds: round,
+                max_utilisation_outside: Some(worst),
+            });
+        }
+        // Grow by the bonds over the threshold and every watched bond touching them.
+        let touched: std::collections::BTreeSet<usize> =
+            over.iter().flat_map(|&(i, j)| [i, j]).collect();
+        for b in &monitor.bonds {
+            if touched.contains(&b.0) || touched.contains(&b.1) {
+                growth.extra.insert((b.0, b.1));
+            }
+        }
+    }
+    Err(SceneError::field("solver.max_growth_rounds", "must be at least 1").into())
 }
 
 /// Solver settings from the scene (SI).
@@ -156,28 +249,27 @@ pub fn simulate(
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Simulation, SimulateError> {
     let start = Instant::now();
-    let model = build(scene)?;
-    let settings = settings(scene, &model);
-    let problem = quasi_static::Problem {
-        assembly: &model.assembly,
-        elements: &model.elements,
-        constraints: &model.constraints,
-        load_group: model.load_group,
-        gauge: &model.gauge,
-    };
     let level = scene.level();
-    let setup = Instant::now();
-    let (run, setup_s) = match level {
-        SolverLevel::Reduced => {
-            let condensed = reduced::condense(&problem)?;
-            let setup_s = setup.elapsed().as_secs_f64();
-            let mut lv = reduced::ReducedLevel::new(&condensed, &model.elements)?;
-            (
-                quasi_static::drive(&mut lv, &model.elements, &settings, progress)?,
-                setup_s,
-            )
+    let Solved {
+        model,
+        run,
+        setup_s,
+        rounds,
+        max_utilisation_outside,
+    } = match level {
+        SolverLevel::Reduced => solve_reduced(scene, progress)?,
+        _ => {
+            let model = build(scene)?;
+            let settings = settings(scene, &model);
+            let run = quasi_static::run(&problem_of(&model), &settings, progress)?;
+            Solved {
+                model,
+                run,
+                setup_s: 0.0,
+                rounds: 1,
+                max_utilisation_outside: None,
+            }
         }
-        _ => (quasi_static::run(&problem, &settings, progress)?, 0.0),
     };
     let records = run.records;
     let ligament_area_m2 = model.crack.ligament_m() * model.thickness_m;
@@ -195,6 +287,8 @@ pub fn simulate(
             _ => "quasi-static full".into(),
         },
         setup_s,
+        growth_rounds: rounds,
+        max_utilisation_outside,
         fracture_region: scene.fracture_region.name().into(),
         arrangement: model.arrangement.name().into(),
         radius_mm: scene.packing.radius_mm,

@@ -236,6 +236,8 @@ pub trait Level {
     fn set_stale(&mut self, stale: bool);
     /// Factorisations made so far.
     fn factorisations(&self) -> usize;
+    /// Hears every accepted step (a level that watches something updates it here).
+    fn committed(&mut self, _out: &LevelOutput) {}
     /// Global displacements for state z, if the level can give them.
     fn displacement(&self, z: &[f64], load_n: f64) -> Option<Vec<f64>>;
 }
@@ -441,6 +443,7 @@ pub fn drive(
             h = 0.5 * step;
             continue;
         }
+        level.committed(&out);
         if let Some(dof) = out.z.iter().position(|v| !v.is_finite()) {
             return Err(DemError::NonFinite { dof });
         }

@@ -10,7 +10,7 @@ use fracfit_dem::constraints::Component;
 use fracfit_dem::quasi_static::{self, GaugeTerm, Settings};
 use fracfit_dem::{Assembly, Constraints};
 
-use crate::build::{CrackLine, WorkRule, bond_packing, fracture_inputs, gauge_pair, nearest};
+use crate::build::{CrackLine, Plan, WorkRule, bond_packing, fracture_inputs, gauge_pair, nearest};
 use crate::packing::{Arrangement, LINE_SPACING, Lattice};
 use crate::scene::{FractureRegion, Scene, SceneError};
 use crate::simulate::SimulateError;
@@ -81,14 +81,13 @@ pub fn run_strip(
         notch_width_m: 0.0,
     };
     let rule = fracture_inputs(scene, t)?;
-    let bonds = bond_packing(
-        &particles,
-        &crack,
-        FractureRegion::Ligament,
+    let plan = Plan {
+        region: FractureRegion::Ligament,
         arrangement,
-        &rule,
-        WorkRule::PerCrossing,
-    )?;
+        work_rule: WorkRule::PerCrossing,
+        growth: None,
+    };
+    let bonds = bond_packing(&particles, &crack, &rule, &plan)?;
     let pull = if normal[0] != 0.0 {
         Component::Ux
     } else {
