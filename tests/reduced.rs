@@ -114,3 +114,83 @@ fn everywhere_region_grows_until_no_condensed_bond_is_near_its_strength_and_matc
         "everywhere: curves differ by {rms} % RMS of peak"
     );
 }
+
+#[test]
+fn condensation_cache_is_reused_for_strength_and_gf_and_invalidated_by_stiffness_or_geometry() {
+    use fracfit_specimen::simulate::{CondensationCache, simulate_cached};
+    let base = ["packing.radius_mm=1.5", "loading.max_cmod_mm=0.3"];
+    let scene = |extra: &[&str]| {
+        let set: Vec<String> = base.iter().chain(extra).map(|s| s.to_string()).collect();
+        Scene::parse(&example("dct_homogeneous.json"), &set).expect("scene")
+    };
+    let mut cache = CondensationCache::default();
+    let run = |cache: &mut CondensationCache, extra: &[&str]| {
+        simulate_cached(&scene(extra), cache, &mut |_| {})
+            .expect("run")
+            .summary
+    };
+    let first = run(&mut cache, &[]);
+    let stronger = run(
+        &mut cache,
+        &[
+            "material.strength_mpa=4.5",
+            "material.fracture_energy_j_m2=500",
+        ],
+    );
+    assert_eq!(
+        (cache_counts(&cache)),
+        (1, 1),
+        "strength and Gf reuse the condensation"
+    );
+    // A reused operator gives what a fresh one gives.
+    let fresh = simulate(
+        &scene(&[
+            "material.strength_mpa=4.5",
+            "material.fracture_energy_j_m2=500",
+        ]),
+        &mut |_| {},
+    )
+    .expect("run")
+    .summary;
+    assert_eq!(stronger.curve, fresh.curve);
+    assert!(stronger.peak_force_n > first.peak_force_n);
+    for change in [
+        "material.youngs_modulus_gpa=20",
+        "material.poisson_ratio=0.1",
+        "packing.radius_mm=1.4",
+        "specimen.notch_length_mm=30",
+    ] {
+        let misses = cache.misses;
+        run(&mut cache, &[change]);
+        assert_eq!(cache.misses, misses + 1, "{change} must condense again");
+    }
+}
+
+fn cache_counts(cache: &fracfit_specimen::simulate::CondensationCache) -> (usize, usize) {
+    (cache.hits, cache.misses)
+}
+
+/// At ν = 0.1 the pin contacts slide and the reduced iteration diverged (residual 1.8e18 N);
+/// `"auto"` now falls back to the full level and says so. The reduced level asked for by
+/// name still fails there: a known limitation, reported as a typed error.
+#[test]
+fn regression_reduced_level_diverged_with_sliding_pins_at_low_poisson_ratio() {
+    let set = [
+        "packing.radius_mm=1.5",
+        "loading.max_cmod_mm=0.3",
+        "material.poisson_ratio=0.1",
+    ];
+    let auto = summary("dct_homogeneous.json", "auto", &set);
+    assert!(auto.solver.contains("did not converge"), "{}", auto.solver);
+    let full = summary("dct_homogeneous.json", "full", &set);
+    assert_eq!(auto.peak_force_n, full.peak_force_n);
+    let mut all: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+    all.push("solver.level=reduced".into());
+    let scene = Scene::parse(&example("dct_homogeneous.json"), &all).expect("scene");
+    assert!(matches!(
+        simulate(&scene, &mut |_| {}),
+        Err(fracfit_specimen::simulate::SimulateError::Solver(
+            fracfit_dem::DemError::NoConvergence { .. }
+        ))
+    ));
+}

@@ -1,6 +1,8 @@
 //! A forward run of a scene: build the specimen, solve it quasi-statically under CMOD control,
 //! and summarise the curve, the fracture energies and the energy balance.
 
+use std::collections::HashMap;
+use std::sync::Arc;
 use std::time::Instant;
 
 use fracfit_dem::DemError;
@@ -131,6 +133,79 @@ pub fn build_with(scene: &Scene, growth: Option<&Growth>) -> Result<Model, Scene
     }
 }
 
+/// Condensed operators of the scenes run so far, keyed by what they depend on: geometry,
+/// packing, plane, E and ν, region and growth. Strength, fracture energy, softening and
+/// friction are not in the key, so a calibration that varies them condenses once.
+#[derive(Debug, Default)]
+pub struct CondensationCache {
+    entries: HashMap<String, Arc<reduced::Condensed>>,
+    /// Lookups answered from the cache.
+    pub hits: usize,
+    /// Lookups that condensed.
+    pub misses: usize,
+}
+
+#[derive(Serialize)]
+struct CacheKey<'a> {
+    specimen: &'a SpecimenSpec,
+    radius_mm: f64,
+    arrangement: &'static str,
+    plane: fracfit_dem::Plane,
+    youngs_modulus_gpa: f64,
+    poisson_ratio: f64,
+    region: &'static str,
+    growth: Option<(f64, &'a std::collections::BTreeSet<(usize, usize)>)>,
+}
+
+impl CondensationCache {
+    /// The key of a scene (and its growth, for `"everywhere"`).
+    pub fn key(scene: &Scene, growth: &Growth) -> String {
+        let everywhere = scene.fracture_region == crate::scene::FractureRegion::Everywhere;
+        let key = CacheKey {
+            specimen: &scene.specimen,
+            radius_mm: scene.packing.radius_mm,
+            arrangement: scene.arrangement().name(),
+            plane: scene.plane,
+            youngs_modulus_gpa: scene.material.youngs_modulus_gpa,
+            poisson_ratio: scene.material.poisson_ratio,
+            region: scene.fracture_region.name(),
+            growth: everywhere.then_some((growth.half_width_m, &growth.extra)),
+        };
+        serde_json::to_string(&key).unwrap_or_default()
+    }
+
+    fn get_or_condense(
+        &mut self,
+        scene: &Scene,
+        growth: &Growth,
+        model: &Model,
+    ) -> Result<Arc<reduced::Condensed>, DemError> {
+        let key = Self::key(scene, growth);
+        if let Some(c) = self.entries.get(&key) {
+            self.hits += 1;
+            return Ok(Arc::clone(c));
+        }
+        self.misses += 1;
+        let c = Arc::new(reduced::condense(&problem_of(model))?);
+        self.entries.insert(key, Arc::clone(&c));
+        Ok(c)
+    }
+}
+
+/// The full level.
+fn solve_full(scene: &Scene, progress: &mut dyn FnMut(&Progress)) -> Result<Solved, SimulateError> {
+    let model = build(scene)?;
+    let settings = settings(scene, &model);
+    let run = quasi_static::run(&problem_of(&model), &settings, progress)?;
+    Ok(Solved {
+        model,
+        run,
+        setup_s: 0.0,
+        rounds: 1,
+        max_utilisation_outside: None,
+    })
+}
+
 /// A finished run with what the level reports about itself.
 struct Solved {
     model: Model,
@@ -154,6 +229,7 @@ fn problem_of(model: &Model) -> quasi_static::Problem<'_> {
 /// threshold, until none does (or the round limit, which is reported).
 fn solve_reduced(
     scene: &Scene,
+    cache: &mut CondensationCache,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Solved, SimulateError> {
     let everywhere = scene.fracture_region == crate::scene::FractureRegion::Everywhere;
@@ -166,7 +242,7 @@ fn solve_reduced(
         let model = build_with(scene, everywhere.then_some(&growth))?;
         let settings = settings(scene, &model);
         let t = Instant::now();
-        let condensed = reduced::condense(&problem_of(&model))?;
+        let condensed = cache.get_or_condense(scene, &growth, &model)?;
         setup_s += t.elapsed().as_secs_f64();
         let mut level = reduced::ReducedLevel::new(&condensed, &model.elements)?;
         if everywhere {
@@ -248,8 +324,18 @@ pub fn simulate(
     scene: &Scene,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Simulation, SimulateError> {
+    simulate_cached(scene, &mut CondensationCache::default(), progress)
+}
+
+/// Runs a scene, reusing (and filling) a cache of condensed operators.
+pub fn simulate_cached(
+    scene: &Scene,
+    cache: &mut CondensationCache,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Simulation, SimulateError> {
     let start = Instant::now();
     let level = scene.level();
+    let mut fallback = false;
     let Solved {
         model,
         run,
@@ -257,19 +343,18 @@ pub fn simulate(
         rounds,
         max_utilisation_outside,
     } = match level {
-        SolverLevel::Reduced => solve_reduced(scene, progress)?,
-        _ => {
-            let model = build(scene)?;
-            let settings = settings(scene, &model);
-            let run = quasi_static::run(&problem_of(&model), &settings, progress)?;
-            Solved {
-                model,
-                run,
-                setup_s: 0.0,
-                rounds: 1,
-                max_utilisation_outside: None,
+        SolverLevel::Reduced => match solve_reduced(scene, cache, progress) {
+            // "auto" falls back to the full level where the reduced iteration fails (seen
+            // with sliding pin contacts at ν = 0.1); asked for by name, the failure stands.
+            Err(SimulateError::Solver(DemError::NoConvergence { .. }))
+                if scene.solver.level == SolverLevel::Auto =>
+            {
+                fallback = true;
+                solve_full(scene, progress)?
             }
-        }
+            other => other?,
+        },
+        _ => solve_full(scene, progress)?,
     };
     let records = run.records;
     let ligament_area_m2 = model.crack.ligament_m() * model.thickness_m;
@@ -282,8 +367,11 @@ pub fn simulate(
     let astm = area(records.iter().map(|r| (r.cmod_m, r.force_n))) / ligament_area_m2;
     let summary = Summary {
         specimen: scene.specimen.name().into(),
-        solver: match level {
-            SolverLevel::Reduced => "quasi-static reduced".into(),
+        solver: match (level, fallback) {
+            (SolverLevel::Reduced, false) => "quasi-static reduced".into(),
+            (SolverLevel::Reduced, true) => {
+                "quasi-static full (the reduced level did not converge)".into()
+            }
             _ => "quasi-static full".into(),
         },
         setup_s,
