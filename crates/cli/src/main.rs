@@ -2,6 +2,7 @@
 //!
 //! A thin entry point: argument parsing and printing live here, the work in the library crates.
 
+mod bench;
 mod plot;
 mod simulate;
 mod validate;
@@ -35,6 +36,11 @@ enum Command {
     /// Prints the peak force (N), CMOD at peak (mm), the ASTM D7313 fracture energy and the
     /// work of fracture (J/m²), and the energy balance; `--json` adds the curves.
     Simulate(simulate::SimulateArgs),
+    /// Speed against error of every solver level on the homogeneous DC(T).
+    ///
+    /// Runs the full and the reduced quasi-static levels at R = 1.0 mm and (without --quick)
+    /// at the seed's R = 0.35 mm; errors are against the full level. Times in s, errors in %.
+    Bench(bench::BenchArgs),
 }
 
 fn main() -> ExitCode {
@@ -42,6 +48,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Validate(args) => validate::run(&args),
         Command::Simulate(args) => simulate::run(&args),
+        Command::Bench(args) => bench::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

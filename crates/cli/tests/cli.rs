@@ -177,3 +177,40 @@ fn simulate_bad_scene_names_the_field() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read the scene file"));
 }
+
+#[test]
+fn bench_quick_json_has_the_documented_keys_and_a_small_reduced_error() {
+    let out = fracfit(&["bench", "--quick", "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rows: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let rows = rows.as_array().expect("rows");
+    assert_eq!(rows.len(), 2);
+    for key in [
+        "level",
+        "radius_mm",
+        "particles",
+        "bonds",
+        "setup_s",
+        "solve_s",
+        "peak_force_err_pct",
+        "curve_rms_err_pct",
+        "gf_err_pct",
+        "reference",
+    ] {
+        assert!(rows.iter().all(|r| !r[key].is_null()), "missing {key}");
+    }
+    let reduced = &rows[1];
+    assert_eq!(reduced["level"], "quasi-static reduced");
+    assert!(reduced["curve_rms_err_pct"].as_f64().expect("number") <= 0.1);
+    assert!(
+        reduced["peak_force_err_pct"]
+            .as_f64()
+            .expect("number")
+            .abs()
+            <= 0.1
+    );
+}

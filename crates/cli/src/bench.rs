@@ -1,0 +1,241 @@
+//! `fracfit bench`: every solver level on the homogeneous DC(T), speed against error.
+//!
+//! Errors are against the most faithful level that ran: the full quasi-static level (the
+//! explicit reference is not built yet, and the table says which reference it used).
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::Args;
+use fracfit_specimen::Scene;
+use fracfit_specimen::simulate::{Summary, simulate};
+use serde::Serialize;
+
+/// Arguments of `bench`.
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Print the rows as a JSON array.
+    #[arg(long)]
+    pub json: bool,
+    /// Only the coarse DC(T) (R = 1.0 mm); the seed scale (R = 0.35 mm) takes minutes.
+    #[arg(long)]
+    pub quick: bool,
+    /// Write the speed-against-error plot (SVG).
+    #[arg(long, value_name = "FILE.svg")]
+    pub plot: Option<PathBuf>,
+}
+
+/// One row of the table.
+#[derive(Debug, Clone, Serialize)]
+pub struct Row {
+    /// Solver level.
+    pub level: String,
+    /// Particle radius (mm).
+    pub radius_mm: f64,
+    /// Specimen particles.
+    pub particles: usize,
+    /// Bonds.
+    pub bonds: usize,
+    /// Unknowns the level iterates.
+    pub dofs_iterated: usize,
+    /// One-time setup (s).
+    pub setup_s: f64,
+    /// The curve (s).
+    pub solve_s: f64,
+    /// Peak force against the reference (%).
+    pub peak_force_err_pct: f64,
+    /// RMS of the force difference at the reference's CMODs, in % of its peak.
+    pub curve_rms_err_pct: f64,
+    /// ASTM fracture energy against the reference (%).
+    pub gf_err_pct: f64,
+    /// The level the errors are measured against.
+    pub reference: String,
+}
+
+fn run_level(radius_mm: f64, level: &str) -> anyhow::Result<Summary> {
+    let text = include_str!("../../../examples/dct_homogeneous.json");
+    let scene = Scene::parse(
+        text,
+        &[
+            format!("packing.radius_mm={radius_mm}"),
+            format!("solver.level={level}"),
+            // The same fine steps for every level, so the errors measure the level and not
+            // its step control.
+            "solver.max_step_mm=0.005".into(),
+        ],
+    )?;
+    eprintln!("bench: R = {radius_mm} mm, {level} level …");
+    Ok(simulate(&scene, &mut |_| {})?.summary)
+}
+
+/// RMS of b − a at a's CMODs (b interpolated), in % of a's peak.
+fn curve_rms_pct(a: &[[f64; 2]], b: &[[f64; 2]]) -> f64 {
+    let peak = a.iter().map(|p| p[1]).fold(0.0, f64::max);
+    let mut sq = 0.0;
+    let mut count = 0usize;
+    for p in a {
+        let Some(k) = b.iter().position(|q| q[0] >= p[0]) else {
+            continue;
+        };
+        let y = if k == 0 {
+            b[0][1]
+        } else {
+            let (q0, q1) = (b[k - 1], b[k]);
+            q0[1] + (q1[1] - q0[1]) * (p[0] - q0[0]) / (q1[0] - q0[0])
+        };
+        sq += (100.0 * (y - p[1]) / peak).powi(2);
+        count += 1;
+    }
+    (sq / count.max(1) as f64).sqrt()
+}
+
+fn pct(a: f64, reference: f64) -> f64 {
+    100.0 * (a / reference - 1.0)
+}
+
+/// Runs the benchmark.
+pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
+    let radii: &[f64] = if args.quick { &[1.0] } else { &[1.0, 0.35] };
+    let mut rows = Vec::new();
+    for &r in radii {
+        let full = run_level(r, "full")?;
+        for (name, s) in [
+            ("quasi-static full", full.clone()),
+            ("quasi-static reduced", run_level(r, "reduced")?),
+        ] {
+            rows.push(Row {
+                level: name.into(),
+                radius_mm: r,
+                particles: s.particles,
+                bonds: s.bonds,
+                dofs_iterated: s.unknowns,
+                setup_s: s.setup_s,
+                solve_s: s.wall_s - s.setup_s,
+                peak_force_err_pct: pct(s.peak_force_n, full.peak_force_n),
+                curve_rms_err_pct: curve_rms_pct(&full.curve, &s.curve),
+                gf_err_pct: pct(s.fracture_energy_astm_j_m2, full.fracture_energy_astm_j_m2),
+                reference: "quasi-static full".into(),
+            });
+        }
+    }
+    if let Some(path) = &args.plot {
+        std::fs::write(path, scatter(&rows))
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+        return Ok(());
+    }
+    println!(
+        "{:<22} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}  reference",
+        "level",
+        "R mm",
+        "particles",
+        "bonds",
+        "DOFs",
+        "setup s",
+        "solve s",
+        "peak %",
+        "RMS %pk",
+        "Gf %"
+    );
+    for r in &rows {
+        println!(
+            "{:<22} {:>6} {:>9} {:>9} {:>9} {:>9.2} {:>9.3} {:>9.4} {:>9.4} {:>9.4}  {}",
+            r.level,
+            r.radius_mm,
+            r.particles,
+            r.bonds,
+            r.dofs_iterated,
+            r.setup_s,
+            r.solve_s,
+            r.peak_force_err_pct,
+            r.curve_rms_err_pct,
+            r.gf_err_pct,
+            r.reference
+        );
+    }
+    for pair in rows.chunks(2) {
+        if let [full, reduced] = pair {
+            println!(
+                "R = {} mm: the reduced curve is {:.0}× faster than the full one ({:.0}× with its setup)",
+                full.radius_mm,
+                full.solve_s / reduced.solve_s.max(1e-9),
+                full.solve_s / (reduced.solve_s + reduced.setup_s).max(1e-9)
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Solve time (log scale) against RMS curve error, one labelled point per row.
+fn scatter(rows: &[Row]) -> String {
+    let (w, h, left, bottom, top) = (640.0, 400.0, 70.0, 50.0, 30.0);
+    let t_min = rows
+        .iter()
+        .map(|r| r.solve_s)
+        .fold(f64::INFINITY, f64::min)
+        .max(1e-4);
+    let t_max = rows
+        .iter()
+        .map(|r| r.solve_s)
+        .fold(0.0, f64::max)
+        .max(t_min * 10.0);
+    let e_max = rows
+        .iter()
+        .map(|r| r.curve_rms_err_pct)
+        .fold(0.0, f64::max)
+        .max(0.01);
+    let (l0, l1) = (t_min.log10().floor(), t_max.log10().ceil());
+    let px = |t: f64| left + (w - left - 20.0) * (t.max(1e-9).log10() - l0) / (l1 - l0);
+    let py = |e: f64| h - bottom - (h - bottom - top) * e / (1.2 * e_max);
+    let mut out = format!(
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" font-family="sans-serif" font-size="12">
+<rect width="100%" height="100%" fill="white"/>
+<text x="{}" y="20" text-anchor="middle" font-size="14">fracfit bench: solve time against curve error (reference: full level)</text>
+<line x1="{left}" y1="{}" x2="{}" y2="{}" stroke="black"/>
+<line x1="{left}" y1="{top}" x2="{left}" y2="{}" stroke="black"/>
+<text x="{}" y="{}" text-anchor="middle">solve time (s, log scale)</text>
+<text transform="translate(16,{}) rotate(-90)" text-anchor="middle">RMS curve error (% of peak)</text>
+"#,
+        w / 2.0,
+        h - bottom,
+        w - 20.0,
+        h - bottom,
+        h - bottom,
+        w / 2.0,
+        h - 12.0,
+        h / 2.0
+    );
+    let mut d = l0;
+    while d <= l1 {
+        let t = 10f64.powf(d);
+        let _ = writeln!(
+            out,
+            r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{t}</text>"#,
+            px(t),
+            h - bottom + 16.0
+        );
+        d += 1.0;
+    }
+    for r in rows {
+        let colour = if r.level.contains("reduced") {
+            "#c0392b"
+        } else {
+            "#2471a3"
+        };
+        let _ = writeln!(
+            out,
+            r#"<circle cx="{:.1}" cy="{:.1}" r="5" fill="{colour}"/><text x="{:.1}" y="{:.1}">{} R={} mm</text>"#,
+            px(r.solve_s),
+            py(r.curve_rms_err_pct),
+            px(r.solve_s) + 8.0,
+            py(r.curve_rms_err_pct) - 6.0,
+            r.level.trim_start_matches("quasi-static "),
+            r.radius_mm
+        );
+    }
+    out.push_str("</svg>\n");
+    out
+}
