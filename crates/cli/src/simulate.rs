@@ -20,6 +20,10 @@ pub struct SimulateArgs {
     /// Override a field, e.g. `--set packing.radius_mm=1.0` (repeatable).
     #[arg(long = "set", value_name = "DOTTED.PATH=VALUE")]
     pub set: Vec<String>,
+    /// Solver level: `auto` (default: the cheapest exact one), `full` or `reduced`; the same
+    /// as `--set solver.level=…`.
+    #[arg(long, value_name = "LEVEL")]
+    pub solver: Option<String>,
     /// Print the whole summary as JSON on stdout (with the curves).
     #[arg(long)]
     pub json: bool,
@@ -43,7 +47,11 @@ pub fn load_scene(path: &PathBuf, set: &[String]) -> anyhow::Result<Scene> {
 
 /// Runs the command.
 pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
-    let scene = load_scene(&args.scene, &args.set)?;
+    let mut set = args.set.clone();
+    if let Some(level) = &args.solver {
+        set.push(format!("solver.level=\"{level}\""));
+    }
+    let scene = load_scene(&args.scene, &set)?;
     let mut last_shown = -1.0;
     let mut shown_at = Instant::now();
     let quiet = args.quiet;

@@ -168,6 +168,9 @@ fn simulate_json_has_the_documented_keys_and_writes_the_curve() {
 #[test]
 fn simulate_bad_scene_names_the_field() {
     let scene = example("dct_homogeneous.json");
+    let out = fracfit(&["simulate", &scene, "--solver", "sideways"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("solver.level"));
     let out = fracfit(&["simulate", &scene, "--set", "material.poisson_ratio=0.3"]);
     assert!(!out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);
