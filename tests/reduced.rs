@@ -2,7 +2,7 @@
 //! condensation is exact, so the curves must agree to solver tolerance.
 
 use fracfit_specimen::Scene;
-use fracfit_specimen::simulate::{Summary, simulate};
+use fracfit_specimen::simulate::{Summary, curve_difference_pct, simulate};
 
 fn example(name: &str) -> String {
     let path = format!("{}/../examples/{name}", env!("CARGO_MANIFEST_DIR"));
@@ -18,30 +18,6 @@ fn summary(name: &str, level: &str, set: &[&str]) -> Summary {
     simulate(&scene, &mut |_| {}).expect("run").summary
 }
 
-/// RMS and largest difference of `b` interpolated at `a`'s CMODs, in % of `a`'s peak.
-fn curve_difference(a: &[[f64; 2]], b: &[[f64; 2]]) -> (f64, f64) {
-    let peak = a.iter().map(|p| p[1]).fold(0.0, f64::max);
-    let mut sq = 0.0;
-    let mut worst: f64 = 0.0;
-    let mut count = 0;
-    for p in a {
-        let Some(k) = b.iter().position(|q| q[0] >= p[0]) else {
-            continue;
-        };
-        let y = if k == 0 {
-            b[0][1]
-        } else {
-            let (q0, q1) = (b[k - 1], b[k]);
-            q0[1] + (q1[1] - q0[1]) * (p[0] - q0[0]) / (q1[0] - q0[0])
-        };
-        let d = 100.0 * (y - p[1]) / peak;
-        sq += d * d;
-        worst = worst.max(d.abs());
-        count += 1;
-    }
-    ((sq / count as f64).sqrt(), worst)
-}
-
 #[test]
 fn reduced_matches_full_on_the_ligament_of_dct_and_seb() {
     for (name, set) in [
@@ -52,7 +28,7 @@ fn reduced_matches_full_on_the_ligament_of_dct_and_seb() {
         let reduced = summary(name, "reduced", &set);
         assert_eq!(full.solver, "quasi-static full");
         assert_eq!(reduced.solver, "quasi-static reduced");
-        let (rms, worst) = curve_difference(&full.curve, &reduced.curve);
+        let (rms, worst) = curve_difference_pct(&full.curve, &reduced.curve);
         let peak = (reduced.peak_force_n / full.peak_force_n - 1.0).abs() * 100.0;
         println!(
             "{name}: RMS {rms:.4} %, worst {worst:.4} % of peak, peak {peak:.4} %; full {:.2} s, reduced {:.2} s + setup {:.2} s",
@@ -108,7 +84,7 @@ fn everywhere_region_grows_until_no_condensed_bond_is_near_its_strength_and_matc
         "a condensed bond reached {worst} of its strength"
     );
     assert!(reduced.cohesive_bonds < full.cohesive_bonds);
-    let (rms, _) = curve_difference(&full.curve, &reduced.curve);
+    let (rms, _) = curve_difference_pct(&full.curve, &reduced.curve);
     assert!(
         rms <= 1.0,
         "everywhere: curves differ by {rms} % RMS of peak"

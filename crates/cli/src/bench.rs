@@ -9,7 +9,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Args;
 use fracfit_specimen::Scene;
-use fracfit_specimen::simulate::{Summary, simulate};
+use fracfit_specimen::simulate::{Summary, curve_difference_pct, simulate};
 use serde::Serialize;
 
 /// Arguments of `bench`.
@@ -69,27 +69,6 @@ fn run_level(radius_mm: f64, level: &str) -> anyhow::Result<Summary> {
     Ok(simulate(&scene, &mut |_| {})?.summary)
 }
 
-/// RMS of b − a at a's CMODs (b interpolated), in % of a's peak.
-fn curve_rms_pct(a: &[[f64; 2]], b: &[[f64; 2]]) -> f64 {
-    let peak = a.iter().map(|p| p[1]).fold(0.0, f64::max);
-    let mut sq = 0.0;
-    let mut count = 0usize;
-    for p in a {
-        let Some(k) = b.iter().position(|q| q[0] >= p[0]) else {
-            continue;
-        };
-        let y = if k == 0 {
-            b[0][1]
-        } else {
-            let (q0, q1) = (b[k - 1], b[k]);
-            q0[1] + (q1[1] - q0[1]) * (p[0] - q0[0]) / (q1[0] - q0[0])
-        };
-        sq += (100.0 * (y - p[1]) / peak).powi(2);
-        count += 1;
-    }
-    (sq / count.max(1) as f64).sqrt()
-}
-
 fn pct(a: f64, reference: f64) -> f64 {
     100.0 * (a / reference - 1.0)
 }
@@ -113,7 +92,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
                 setup_s: s.setup_s,
                 solve_s: s.wall_s - s.setup_s,
                 peak_force_err_pct: pct(s.peak_force_n, full.peak_force_n),
-                curve_rms_err_pct: curve_rms_pct(&full.curve, &s.curve),
+                curve_rms_err_pct: curve_difference_pct(&full.curve, &s.curve).0,
                 gf_err_pct: pct(s.fracture_energy_astm_j_m2, full.fracture_energy_astm_j_m2),
                 reference: "quasi-static full".into(),
             });

@@ -11,6 +11,7 @@
 //! two particles at the notch mouth on the flat face.
 
 use fracfit_dem::constraints::Component;
+use fracfit_dem::error::require_positive;
 use fracfit_dem::{Assembly, Constraints};
 
 use crate::build::{
@@ -33,12 +34,7 @@ pub fn validate(g: &DctGeometry, radius_mm: f64) -> Result<(), SceneError> {
         ("specimen.notch_width_mm", g.notch_width_mm),
     ];
     for (field, v) in fields {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(SceneError::field(
-                field,
-                format!("must be a positive number, got {v}"),
-            ));
-        }
+        require_positive(field, v)?;
     }
     let r = 0.5 * g.diameter_mm;
     if g.w_mm >= g.diameter_mm || g.w_mm <= r {

@@ -3,6 +3,7 @@
 //! unknown fields are errors; `--set dotted.path=value` overrides any field.
 
 use fracfit_dem::bond_law::Softening;
+use fracfit_dem::error::require_positive;
 use fracfit_dem::{ElasticProperties, Plane};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
@@ -437,14 +438,8 @@ impl Scene {
     /// Range checks, naming the field.
     pub fn validate(&self) -> Result<(), SceneError> {
         let positive = |field: &str, v: f64| -> Result<(), SceneError> {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(SceneError::field(
-                    field,
-                    format!("must be a positive number, got {v}"),
-                ))
-            }
+            require_positive(field, v)?;
+            Ok(())
         };
         positive("packing.radius_mm", self.packing.radius_mm)?;
         let m = &self.material;

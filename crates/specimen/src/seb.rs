@@ -10,6 +10,7 @@
 
 use fracfit_dem::constraints::Component;
 use fracfit_dem::contact::FrictionalContact;
+use fracfit_dem::error::require_positive;
 use fracfit_dem::{Assembly, Constraints};
 
 use crate::build::{
@@ -31,12 +32,7 @@ pub fn validate(g: &SebGeometry, radius_mm: f64) -> Result<(), SceneError> {
         ("specimen.roller_radius_mm", g.roller_radius_mm),
     ];
     for (field, v) in fields {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(SceneError::field(
-                field,
-                format!("must be a positive number, got {v}"),
-            ));
-        }
+        require_positive(field, v)?;
     }
     if g.span_mm >= g.length_mm {
         return Err(SceneError::field(

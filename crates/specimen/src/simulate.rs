@@ -306,6 +306,31 @@ pub fn settings(scene: &Scene, model: &Model) -> Settings {
     }
 }
 
+/// How far curve `b` lies from curve `a` (both `[[cmod_mm, force_n], …]`): the RMS and the
+/// largest difference of `b`, interpolated at `a`'s CMODs, in % of `a`'s peak.
+pub fn curve_difference_pct(a: &[[f64; 2]], b: &[[f64; 2]]) -> (f64, f64) {
+    let peak = a.iter().map(|p| p[1]).fold(0.0, f64::max);
+    let mut sq = 0.0;
+    let mut worst: f64 = 0.0;
+    let mut count = 0usize;
+    for p in a {
+        let Some(k) = b.iter().position(|q| q[0] >= p[0]) else {
+            continue;
+        };
+        let y = if k == 0 {
+            b[0][1]
+        } else {
+            let (q0, q1) = (b[k - 1], b[k]);
+            q0[1] + (q1[1] - q0[1]) * (p[0] - q0[0]) / (q1[0] - q0[0])
+        };
+        let d = 100.0 * (y - p[1]) / peak;
+        sq += d * d;
+        worst = worst.max(d.abs());
+        count += 1;
+    }
+    ((sq / count.max(1) as f64).sqrt(), worst)
+}
+
 /// Trapezoidal ∫y dx over (x, y) pairs.
 pub fn area(points: impl Iterator<Item = (f64, f64)>) -> f64 {
     let mut total = 0.0;
