@@ -92,7 +92,7 @@ fn everywhere_region_grows_until_no_condensed_bond_is_near_its_strength_and_matc
 }
 
 #[test]
-fn condensation_cache_is_reused_for_strength_and_gf_and_invalidated_by_stiffness_or_geometry() {
+fn condensation_cache_is_reused_for_strength_gf_and_e_and_invalidated_by_poisson_or_geometry() {
     use fracfit_specimen::simulate::{CondensationCache, simulate_cached};
     let base = ["packing.radius_mm=1.5", "loading.max_cmod_mm=0.3"];
     let scene = |extra: &[&str]| {
@@ -130,8 +130,21 @@ fn condensation_cache_is_reused_for_strength_and_gf_and_invalidated_by_stiffness
     .summary;
     assert_eq!(stronger.curve, fresh.curve);
     assert!(stronger.peak_force_n > first.peak_force_n);
+    // Another E is a rescaling of the operator, not a new condensation, and gives what a
+    // fresh condensation gives.
+    let stiffer = run(&mut cache, &["material.youngs_modulus_gpa=20"]);
+    assert_eq!((cache.misses, cache.rescaled), (1, 1), "E rescales");
+    let fresh = simulate(&scene(&["material.youngs_modulus_gpa=20"]), &mut |_| {})
+        .expect("run")
+        .summary;
+    let (rms, worst) =
+        fracfit_specimen::simulate::curve_difference_pct(&fresh.curve, &stiffer.curve);
+    assert!(
+        worst < 1e-6,
+        "rescaled against fresh operator: RMS {rms} %, worst {worst} % of peak"
+    );
+    assert!(stiffer.peak_force_n != first.peak_force_n);
     for change in [
-        "material.youngs_modulus_gpa=20",
         "material.poisson_ratio=0.1",
         "packing.radius_mm=1.4",
         "specimen.notch_length_mm=30",

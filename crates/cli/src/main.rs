@@ -3,6 +3,7 @@
 //! A thin entry point: argument parsing and printing live here, the work in the library crates.
 
 mod bench;
+mod calibrate;
 mod plot;
 mod simulate;
 mod validate;
@@ -41,6 +42,12 @@ enum Command {
     /// Runs the full and the reduced quasi-static levels at R = 1.0 mm and (without --quick)
     /// at the seed's R = 0.35 mm; errors are against the full level. Times in s, errors in %.
     Bench(bench::BenchArgs),
+    /// Fit strength and fracture energy (optionally E, softening shape) to a measured curve.
+    ///
+    /// Reads the curve (CSV as lab machines write it, or JSON), runs the scene's forward model
+    /// under Levenberg–Marquardt or Nelder–Mead, and prints the fitted values with standard
+    /// errors (MPa, J/m², GPa), their correlation and the fit errors (% of the measured peak).
+    Calibrate(calibrate::CalibrateArgs),
 }
 
 fn main() -> ExitCode {
@@ -49,6 +56,7 @@ fn main() -> ExitCode {
         Command::Validate(args) => validate::run(&args),
         Command::Simulate(args) => simulate::run(&args),
         Command::Bench(args) => bench::run(&args),
+        Command::Calibrate(args) => calibrate::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -60,7 +60,9 @@ pub struct Condensed {
     /// Unknowns of the full system.
     pub full_unknowns: usize,
     /// What it takes to recover the full displacement field.
-    recovery: Recovery,
+    recovery: std::sync::Arc<Recovery>,
+    /// K0⁻¹ of the recovery factor times this is the operator's K0⁻¹ (1 unless scaled).
+    compliance_scale: f64,
 }
 
 /// K0's factor and the element gradients, to rebuild u = K0⁻¹(P·e − B·G).
@@ -101,8 +103,31 @@ impl Condensed {
         }
         let mut cols = [rhs];
         r.factor.solve(&mut cols);
-        let [x] = cols;
+        let [mut x] = cols;
+        if self.compliance_scale != 1.0 {
+            x.iter_mut().for_each(|v| *v *= self.compliance_scale);
+        }
         r.map.expand(&x)
+    }
+
+    /// The operator of the same problem with every stiffness multiplied by `factor`: what
+    /// scaling E of all phases together does (ν fixed), since every spring of eqs. (5)–(8)
+    /// and every rigid contact is proportional to E. Compliances scale by 1/factor, nominal
+    /// stiffnesses by factor; the sparse factor is shared, not copied.
+    pub fn scaled(&self, factor: f64) -> Self {
+        let c = 1.0 / factor;
+        Self {
+            size: self.size,
+            d0: self.d0.iter().map(|v| v * factor).collect(),
+            a: self.a.iter().map(|v| v * c).collect(),
+            alpha: self.alpha.iter().map(|v| v * c).collect(),
+            gamma: self.gamma.iter().map(|v| v * c).collect(),
+            c0: self.c0 * c,
+            beta0: self.beta0 * c,
+            full_unknowns: self.full_unknowns,
+            recovery: std::sync::Arc::clone(&self.recovery),
+            compliance_scale: self.compliance_scale * c,
+        }
     }
 }
 
@@ -256,7 +281,8 @@ pub fn condense(problem: &Problem<'_>) -> Result<Condensed, DemError> {
         load,
     };
     Ok(Condensed {
-        recovery,
+        recovery: std::sync::Arc::new(recovery),
+        compliance_scale: 1.0,
         size,
         d0,
         a,
@@ -286,7 +312,9 @@ impl<'a> ReducedLevel<'a> {
         let matches = elements.len() * 2 == condensed.size
             && elements.iter().enumerate().all(|(m, e)| {
                 let (kn, ks) = e.nominal_stiffness();
-                kn == condensed.d0[2 * m] && ks == condensed.d0[2 * m + 1]
+                // A rescaled operator (another E) matches to rounding.
+                let same = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs());
+                same(kn, condensed.d0[2 * m]) && same(ks, condensed.d0[2 * m + 1])
             });
         if !matches {
             return Err(DemError::invalid(

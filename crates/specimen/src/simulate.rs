@@ -11,7 +11,10 @@ use fracfit_dem::reduced;
 use serde::Serialize;
 
 use crate::build::{Growth, Model};
+
 use crate::scene::{Scene, SceneError, SolverLevel, SpecimenSpec, mm};
+/// Progress after each step (re-exported for callers that do not depend on `dem`).
+pub use fracfit_dem::quasi_static::Progress as StepProgress;
 
 /// Why a simulation failed.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
@@ -134,13 +137,16 @@ pub fn build_with(scene: &Scene, growth: Option<&Growth>) -> Result<Model, Scene
 }
 
 /// Condensed operators of the scenes run so far, keyed by what they depend on: geometry,
-/// packing, plane, E and ν, region and growth. Strength, fracture energy, softening and
-/// friction are not in the key, so a calibration that varies them condenses once.
+/// packing, plane, ν, region and growth. Strength, fracture energy, softening and friction
+/// are not in the key, so a calibration that varies them condenses once; nor is E, because
+/// every stiffness is proportional to it and the operator of another E is a rescaling.
 #[derive(Debug, Default)]
 pub struct CondensationCache {
-    entries: HashMap<String, Arc<reduced::Condensed>>,
+    entries: HashMap<String, (f64, Arc<reduced::Condensed>)>,
     /// Lookups answered from the cache.
     pub hits: usize,
+    /// Of those, lookups answered by rescaling for another E.
+    pub rescaled: usize,
     /// Lookups that condensed.
     pub misses: usize,
 }
@@ -151,7 +157,6 @@ struct CacheKey<'a> {
     radius_mm: f64,
     arrangement: &'static str,
     plane: fracfit_dem::Plane,
-    youngs_modulus_gpa: f64,
     poisson_ratio: f64,
     region: &'static str,
     growth: Option<(f64, &'a std::collections::BTreeSet<(usize, usize)>)>,
@@ -166,7 +171,6 @@ impl CondensationCache {
             radius_mm: scene.packing.radius_mm,
             arrangement: scene.arrangement().name(),
             plane: scene.plane,
-            youngs_modulus_gpa: scene.material.youngs_modulus_gpa,
             poisson_ratio: scene.material.poisson_ratio,
             region: scene.fracture_region.name(),
             growth: everywhere.then_some((growth.half_width_m, &growth.extra)),
@@ -181,13 +185,18 @@ impl CondensationCache {
         model: &Model,
     ) -> Result<Arc<reduced::Condensed>, DemError> {
         let key = Self::key(scene, growth);
-        if let Some(c) = self.entries.get(&key) {
+        let e_gpa = scene.material.youngs_modulus_gpa;
+        if let Some((e_ref, c)) = self.entries.get(&key) {
             self.hits += 1;
-            return Ok(Arc::clone(c));
+            if *e_ref == e_gpa {
+                return Ok(Arc::clone(c));
+            }
+            self.rescaled += 1;
+            return Ok(Arc::new(c.scaled(e_gpa / e_ref)));
         }
         self.misses += 1;
         let c = Arc::new(reduced::condense(&problem_of(model))?);
-        self.entries.insert(key, Arc::clone(&c));
+        self.entries.insert(key, (e_gpa, Arc::clone(&c)));
         Ok(c)
     }
 }

@@ -1,0 +1,554 @@
+//! One calibration: starts from a space-filling design, argmin's Executor per start, then the
+//! uncertainty at the best point and the result.
+
+use std::collections::BTreeMap;
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use argmin::core::observers::{Observe, ObserverMode};
+use argmin::core::{Error, Executor, KV, State};
+use serde::{Deserialize, Serialize};
+
+use crate::curve::{CurveSummary, MeasuredCurve};
+use crate::forward::Forward;
+use crate::lm::{LevenbergMarquardt, LmSettings};
+use crate::objective::{Control, Log, Objective, Stop};
+use crate::params::Space;
+use crate::residuals::{ResidualOptions, Residuals};
+use crate::simplex::Simplex;
+use crate::uncertainty::{Uncertainty, estimate};
+use crate::{CalibError, halton};
+
+/// The optimiser.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// Nelder–Mead simplex (argmin): robust, more runs.
+    #[default]
+    NelderMead,
+    /// Levenberg–Marquardt on a finite-difference Jacobian (our solver on argmin's traits).
+    Lm,
+}
+
+impl Method {
+    /// Parses `nelder-mead` or `lm`.
+    pub fn parse(text: &str) -> Result<Self, CalibError> {
+        match text.trim().to_ascii_lowercase().as_str() {
+            "nelder-mead" | "nelder_mead" | "nm" => Ok(Self::NelderMead),
+            "lm" | "levenberg-marquardt" | "gauss-newton" => Ok(Self::Lm),
+            other => Err(CalibError::field(
+                "solver",
+                format!("unknown solver '{other}' (use nelder-mead or lm)"),
+            )),
+        }
+    }
+}
+
+/// The whole solver configuration (kept in the result, so a run can be repeated).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SolverConfig {
+    /// `nelder-mead` or `lm`.
+    pub method: Method,
+    /// Most forward runs, all starts together.
+    pub max_evaluations: usize,
+    /// Wall-time budget (s); none if absent.
+    pub time_budget_s: Option<f64>,
+    /// Starts: the initial guess, then points of a Halton design.
+    pub starts: usize,
+    /// Seed of the start design.
+    pub seed: u64,
+    /// Nelder–Mead: initial simplex edge in u (–).
+    pub simplex_step: f64,
+    /// Stop when the best point moves less than this in u (–).
+    pub step_tolerance: f64,
+    /// Stop when Σr² falls by less than this fraction (–).
+    pub cost_tolerance: f64,
+    /// Levenberg–Marquardt settings.
+    pub lm: LmSettings,
+    /// How residuals are formed.
+    pub residuals: ResidualOptions,
+}
+
+impl Default for SolverConfig {
+    fn default() -> Self {
+        Self {
+            method: Method::NelderMead,
+            max_evaluations: 150,
+            time_budget_s: None,
+            starts: 1,
+            seed: 0,
+            simplex_step: 0.4,
+            step_tolerance: 1e-3,
+            cost_tolerance: 1e-4,
+            lm: LmSettings::default(),
+            residuals: ResidualOptions::default(),
+        }
+    }
+}
+
+/// Progress after an iteration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Progress {
+    /// Start (0-based).
+    pub start: usize,
+    /// Iteration within the start.
+    pub iteration: u64,
+    /// Forward runs so far (all starts).
+    pub evaluations: usize,
+    /// Best Σr² so far.
+    pub best_cost: f64,
+    /// Best values so far, by key.
+    pub best_parameters: BTreeMap<String, f64>,
+    /// Wall time so far (s).
+    pub elapsed_s: f64,
+}
+
+/// Where progress goes (the CLI prints it, the service stores it).
+pub type ProgressSink = Arc<dyn Fn(&Progress) + Send + Sync>;
+
+struct ProgressObserver {
+    start: usize,
+    log: Arc<Mutex<Log>>,
+    space: Space,
+    control: Control,
+    sink: ProgressSink,
+}
+
+impl<I: State> Observe<I> for ProgressObserver {
+    fn observe_iter(&mut self, state: &I, _kv: &KV) -> Result<(), Error> {
+        let (best_cost, best_parameters) = match self.log.lock() {
+            Ok(log) => log.best.as_ref().map_or((f64::NAN, BTreeMap::new()), |b| {
+                (b.cost, self.space.named(&b.u))
+            }),
+            Err(_) => return Ok(()),
+        };
+        (self.sink)(&Progress {
+            start: self.start,
+            iteration: state.get_iter(),
+            evaluations: self.control.evaluations(),
+            best_cost,
+            best_parameters,
+            elapsed_s: self.control.started.elapsed().as_secs_f64(),
+        });
+        Ok(())
+    }
+}
+
+/// A fitted parameter.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Fitted {
+    /// Fitted value (unit in the key).
+    pub value: f64,
+    /// Standard error (sandwich), if the Jacobian allowed one.
+    pub std_error: Option<f64>,
+    /// Standard error from JᵀJ with one σ² (understates it under unequal noise).
+    pub std_error_jtj: Option<f64>,
+    /// Lower bound.
+    pub lower: f64,
+    /// Upper bound.
+    pub upper: f64,
+    /// Initial guess.
+    pub initial: f64,
+}
+
+/// Correlations of the fitted parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Correlation {
+    /// Row and column order.
+    pub parameters: Vec<String>,
+    /// The matrix.
+    pub matrix: Vec<Vec<f64>>,
+}
+
+/// How one start ended.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StartResult {
+    /// Where it started.
+    pub from: BTreeMap<String, f64>,
+    /// Best Σr² it reached.
+    pub best_cost: f64,
+    /// Why it ended.
+    pub termination: String,
+}
+
+/// The result of a calibration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Calibration {
+    /// Fitted values by key (`strength_mpa`, `fracture_energy_j_m2`, …).
+    pub parameters: BTreeMap<String, Fitted>,
+    /// Correlation matrix (empty when the uncertainty could not be estimated).
+    pub correlation: Correlation,
+    /// RMS of the force residuals in % of the measured peak.
+    pub rms_error_pct_of_peak: f64,
+    /// Fitted peak minus measured peak, % of the measured peak.
+    pub peak_force_error_pct: f64,
+    /// Fitted ∫F dCMOD over measured, minus 1, % (the Gf error at equal ligament).
+    pub gf_error_pct: f64,
+    /// Best Σr².
+    pub cost: f64,
+    /// Forward runs.
+    pub evaluations: usize,
+    /// Forward runs that failed (counted at a penalty).
+    pub failed_evaluations: usize,
+    /// Wall time (s).
+    pub wall_s: f64,
+    /// Whether the optimiser met its tolerance (not a budget, cancellation or failure).
+    pub converged: bool,
+    /// Why it ended.
+    pub termination: String,
+    /// What to be careful about.
+    pub warnings: Vec<String>,
+    /// Each start.
+    pub starts: Vec<StartResult>,
+    /// The fitted curve `[[cmod_mm, force_n], …]`.
+    pub curve_fit: Vec<[f64; 2]>,
+    /// The measured (cleaned) curve.
+    pub curve_measured: Vec<[f64; 2]>,
+    /// Measured curve summary.
+    pub measured: CurveSummary,
+    /// Compared points.
+    pub residual_points: usize,
+    /// The configuration used.
+    pub config: SolverConfig,
+}
+
+/// What a calibration needs.
+#[derive(Debug)]
+pub struct Calibrator<'a> {
+    /// Forward model.
+    pub forward: &'a dyn Forward,
+    /// Parameters.
+    pub space: Space,
+    /// The measured curve.
+    pub measured: &'a MeasuredCurve,
+    /// Configuration.
+    pub config: SolverConfig,
+}
+
+impl std::fmt::Debug for dyn Forward + '_ {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Forward")
+    }
+}
+
+/// How a start ended: its termination text, and whether it met its tolerance.
+struct Ended {
+    termination: String,
+    converged: bool,
+}
+
+impl Calibrator<'_> {
+    /// The start points in u: the initial guess, then a Halton design over the middle 70% of
+    /// each range, shifted by the seed (Cranley–Patterson) so runs are reproducible.
+    pub fn start_points(&self) -> Vec<Vec<f64>> {
+        let first: Vec<f64> = self.space.specs.iter().map(|s| s.initial).collect();
+        let mut out = vec![self.space.unbounded(&first)];
+        let shift = halton::rotation(self.config.seed, self.space.len());
+        for i in 1..self.config.starts.max(1) {
+            let t: Vec<f64> = (0..self.space.len())
+                .map(|k| 0.15 + 0.7 * (halton::point(i, k) + shift[k]).fract())
+                .collect();
+            out.push(self.space.unbounded_of_fractions(&t));
+        }
+        out
+    }
+
+    /// Runs the calibration. A stop (cancel, budget) ends it early with the best point so far;
+    /// only a stop before any forward run succeeded is an error.
+    pub fn run(&self, control: &Control, sink: ProgressSink) -> Result<Calibration, CalibError> {
+        let started = Instant::now();
+        let residuals = Residuals::new(self.measured, self.config.residuals);
+        let log = Arc::new(Mutex::new(Log::default()));
+        let mut starts = Vec::new();
+        let mut last_jacobian: Option<(Vec<f64>, Vec<Vec<f64>>)> = None;
+        let mut ended = Ended {
+            termination: String::new(),
+            converged: false,
+        };
+        for (index, u0) in self.start_points().into_iter().enumerate() {
+            let mut objective = Objective::new(
+                self.forward,
+                &self.space,
+                &residuals,
+                control.clone(),
+                log.clone(),
+            );
+            let observer = ProgressObserver {
+                start: index,
+                log: log.clone(),
+                space: self.space.clone(),
+                control: control.clone(),
+                sink: sink.clone(),
+            };
+            let outcome = match self.config.method {
+                Method::NelderMead => {
+                    objective.grace = self.space.len() + 1;
+                    let solver = Simplex::new(
+                        &u0,
+                        self.config.simplex_step,
+                        self.config.step_tolerance,
+                        self.config.cost_tolerance,
+                    );
+                    Executor::new(&objective, solver)
+                        .configure(|s| s.max_iters(10_000))
+                        .add_observer(observer, ObserverMode::Always)
+                        .run()
+                        .map(|r| (r.state().get_best_cost(), termination_of(r.state()), None))
+                }
+                Method::Lm => {
+                    let mut settings = self.config.lm;
+                    settings.cost_tolerance = self.config.cost_tolerance;
+                    settings.step_tolerance = self.config.step_tolerance;
+                    Executor::new(&objective, LevenbergMarquardt::new(settings))
+                        .configure(|s| s.param(u0.clone()).max_iters(200))
+                        .add_observer(observer, ObserverMode::Always)
+                        .run()
+                        .map(|r| {
+                            let s = r.state();
+                            let jac = s.get_param().cloned().zip(s.get_jacobian().cloned());
+                            (s.get_best_cost(), termination_of(s), jac)
+                        })
+                }
+            };
+            match outcome {
+                Ok((cost, end, jac)) => {
+                    starts.push(StartResult {
+                        from: self.space.named(&u0),
+                        best_cost: cost,
+                        termination: end.termination.clone(),
+                    });
+                    ended.converged |= end.converged;
+                    ended.termination = end.termination;
+                    last_jacobian = jac.or(last_jacobian);
+                }
+                Err(e) => {
+                    let stop = e.downcast_ref::<Stop>().copied();
+                    let Some(stop) = stop else {
+                        return Err(CalibError::Solver(e.to_string()));
+                    };
+                    starts.push(StartResult {
+                        from: self.space.named(&u0),
+                        best_cost: f64::NAN,
+                        termination: stop.to_string(),
+                    });
+                    ended = Ended {
+                        termination: stop.to_string(),
+                        converged: false,
+                    };
+                    break;
+                }
+            }
+        }
+        self.finish(Finish {
+            control,
+            residuals: &residuals,
+            log: &log,
+            starts,
+            ended,
+            last_jacobian,
+            started,
+        })
+    }
+
+    fn finish(&self, f: Finish<'_>) -> Result<Calibration, CalibError> {
+        let (best, failures, last_failure, stopped) = {
+            let log = f
+                .log
+                .lock()
+                .map_err(|_| CalibError::Solver("log poisoned".into()))?;
+            (
+                log.best.clone(),
+                log.failures,
+                log.last_failure.clone(),
+                log.stopped,
+            )
+        };
+        let Some(best) = best else {
+            return Err(match (stopped, last_failure) {
+                (Some(stop), _) => CalibError::Stopped(stop),
+                (None, Some(why)) => CalibError::Solver(format!("every forward run failed: {why}")),
+                (None, None) => CalibError::Solver("no forward run was made".into()),
+            });
+        };
+        let mut warnings = Vec::new();
+        let jac = match f.last_jacobian {
+            Some((u, jac)) if u == best.u => Some(jac),
+            _ => self.jacobian_at(f.control, f.residuals, &best),
+        };
+        let uncertainty =
+            jac.and_then(|j| estimate(&j, &best.residuals, &self.space.derivative(&best.u)));
+        if uncertainty.is_none() {
+            warnings.push(
+                "no uncertainty: the Jacobian at the optimum is singular or could not be \
+                 computed (a parameter without influence on the curve, or a stop)"
+                    .to_string(),
+            );
+        }
+        let values = self.space.values(&best.u);
+        let parameters = self.fitted(&values, uncertainty.as_ref());
+        warnings.extend(self.identifiability(&values, uncertainty.as_ref(), &best.u));
+        if failures > 0 {
+            warnings.push(format!(
+                "{failures} forward runs failed and were scored as a penalty (last: {})",
+                last_failure.unwrap_or_default()
+            ));
+        }
+        if !f.ended.converged {
+            warnings.push(format!("not converged: {}", f.ended.termination));
+        }
+        let n_curve = f.residuals.cmod_mm.len();
+        let rms =
+            (best.residuals[..n_curve].iter().map(|r| r * r).sum::<f64>() / n_curve as f64).sqrt();
+        let peak_fit = best
+            .curve
+            .iter()
+            .filter(|p| p[0] <= f.residuals.final_cmod_mm)
+            .map(|p| p[1])
+            .fold(0.0, f64::max);
+        Ok(Calibration {
+            parameters,
+            correlation: Correlation {
+                parameters: self
+                    .space
+                    .specs
+                    .iter()
+                    .map(|s| s.param.key().to_string())
+                    .collect(),
+                matrix: uncertainty.map(|u| u.correlation).unwrap_or_default(),
+            },
+            rms_error_pct_of_peak: 100.0 * rms,
+            peak_force_error_pct: 100.0 * (peak_fit / f.residuals.peak_force_n - 1.0),
+            gf_error_pct: 100.0 * (f.residuals.area_of(&best.curve) / f.residuals.area_n_mm - 1.0),
+            cost: best.cost,
+            evaluations: f.control.evaluations(),
+            failed_evaluations: failures,
+            wall_s: f.started.elapsed().as_secs_f64(),
+            converged: f.ended.converged,
+            termination: f.ended.termination,
+            warnings,
+            starts: f.starts,
+            curve_fit: best.curve,
+            curve_measured: self.measured.points(),
+            measured: self.measured.summary(),
+            residual_points: f.residuals.len(),
+            config: self.config,
+        })
+    }
+
+    /// The Jacobian at the best point, outside the budgets (cancellation still stops it).
+    fn jacobian_at(
+        &self,
+        control: &Control,
+        residuals: &Residuals,
+        best: &crate::objective::Best,
+    ) -> Option<Vec<Vec<f64>>> {
+        let mut unlimited = control.clone();
+        unlimited.max_evaluations = usize::MAX;
+        unlimited.time_budget = None;
+        let log = Arc::new(Mutex::new(Log::default()));
+        let objective = Objective::new(self.forward, &self.space, residuals, unlimited, log);
+        objective
+            .jacobian(&best.u, &best.residuals, self.config.lm.fd_step)
+            .ok()
+    }
+
+    fn fitted(&self, values: &[f64], u: Option<&Uncertainty>) -> BTreeMap<String, Fitted> {
+        self.space
+            .specs
+            .iter()
+            .enumerate()
+            .map(|(k, s)| {
+                (
+                    s.param.key().to_string(),
+                    Fitted {
+                        value: values[k],
+                        std_error: u.map(|u| u.std_error[k]),
+                        std_error_jtj: u.map(|u| u.std_error_jtj[k]),
+                        lower: s.lower,
+                        upper: s.upper,
+                        initial: s.initial,
+                    },
+                )
+            })
+            .collect()
+    }
+
+    /// Warnings on poorly identified parameters: |correlation| > 0.95, a standard error larger
+    /// than the value, or a value at a bound.
+    fn identifiability(&self, values: &[f64], u: Option<&Uncertainty>, at: &[f64]) -> Vec<String> {
+        let mut out = Vec::new();
+        let keys: Vec<&str> = self.space.specs.iter().map(|s| s.param.key()).collect();
+        if let Some(u) = u {
+            for a in 0..keys.len() {
+                for b in a + 1..keys.len() {
+                    let r = u.correlation[a][b];
+                    if r.abs() > 0.95 {
+                        out.push(format!(
+                            "poorly identified: correlation of {} and {} is {r:.3}",
+                            keys[a], keys[b]
+                        ));
+                    }
+                }
+                if u.std_error[a] > values[a].abs() {
+                    out.push(format!(
+                        "poorly identified: the standard error of {} ({:.3}) exceeds its value",
+                        keys[a], u.std_error[a]
+                    ));
+                }
+            }
+        }
+        for (k, t) in self.space.fractions(at).into_iter().enumerate() {
+            if !(0.01..=0.99).contains(&t) {
+                out.push(format!(
+                    "{} = {:.4} lies at a bound of ({}, {}); widen the bounds",
+                    keys[k], values[k], self.space.specs[k].lower, self.space.specs[k].upper
+                ));
+            }
+        }
+        out
+    }
+}
+
+struct Finish<'a> {
+    control: &'a Control,
+    residuals: &'a Residuals,
+    log: &'a Arc<Mutex<Log>>,
+    starts: Vec<StartResult>,
+    ended: Ended,
+    last_jacobian: Option<(Vec<f64>, Vec<Vec<f64>>)>,
+    started: Instant,
+}
+
+fn termination_of<I: State>(state: &I) -> Ended {
+    let reason = state.get_termination_reason();
+    Ended {
+        termination: reason.map_or_else(|| "not terminated".to_string(), |r| r.text().to_string()),
+        converged: matches!(
+            reason,
+            Some(argmin::core::TerminationReason::SolverConverged)
+                | Some(argmin::core::TerminationReason::TargetCostReached)
+        ),
+    }
+}
+
+/// Convenience: calibrate `forward` against `measured`, with a fresh control.
+pub fn calibrate(
+    forward: &dyn Forward,
+    space: Space,
+    measured: &MeasuredCurve,
+    config: SolverConfig,
+    sink: ProgressSink,
+) -> Result<Calibration, CalibError> {
+    let control = Control::new(
+        config.max_evaluations,
+        config.time_budget_s.map(std::time::Duration::from_secs_f64),
+    );
+    Calibrator {
+        forward,
+        space,
+        measured,
+        config,
+    }
+    .run(&control, sink)
+}

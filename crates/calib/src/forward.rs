@@ -1,0 +1,65 @@
+//! The forward model a calibration calls: a scene with some material values replaced.
+
+use std::sync::Mutex;
+
+use fracfit_specimen::Scene;
+use fracfit_specimen::simulate::{CondensationCache, simulate_cached};
+
+use crate::params::Space;
+
+/// Fewest steps a forward run takes over the measured CMOD range.
+pub const STEPS_OVER_RANGE: f64 = 100.0;
+
+/// Something that turns an unbounded parameter point into a force–CMOD curve.
+pub trait Forward: Send + Sync {
+    /// The simulated curve `[[cmod_mm, force_n], …]`, or why the run failed.
+    fn curve(&self, space: &Space, u: &[f64]) -> Result<Vec<[f64; 2]>, String>;
+}
+
+/// A scene run through the quasi-static solver, reusing condensed operators between runs.
+#[derive(Debug)]
+pub struct SceneForward {
+    /// The scene with the run's stop set at the measured final CMOD.
+    pub scene: Scene,
+    cache: Mutex<CondensationCache>,
+}
+
+impl SceneForward {
+    /// A forward model of `scene` that stops at `final_cmod_mm`, with steps no longer than
+    /// the range over [`STEPS_OVER_RANGE`], so the curve is resolved wherever residuals are
+    /// taken (at 50 the linear interpolation between steps biased a twin fit's strength by
+    /// 0.23%, at 100 by 0.08%).
+    pub fn new(scene: &Scene, final_cmod_mm: f64) -> Self {
+        let mut scene = *scene;
+        scene.loading.max_cmod_mm = final_cmod_mm;
+        scene.solver.max_step_mm = scene
+            .solver
+            .max_step_mm
+            .min(final_cmod_mm / STEPS_OVER_RANGE);
+        Self {
+            scene,
+            cache: Mutex::new(CondensationCache::default()),
+        }
+    }
+
+    /// Condensed-operator lookups answered from the cache, and those that condensed.
+    pub fn cache_counts(&self) -> (usize, usize) {
+        self.cache
+            .lock()
+            .map(|c| (c.hits, c.misses))
+            .unwrap_or((0, 0))
+    }
+}
+
+impl Forward for SceneForward {
+    fn curve(&self, space: &Space, u: &[f64]) -> Result<Vec<[f64; 2]>, String> {
+        let scene = space.apply(&self.scene, u);
+        scene.validate().map_err(|e| e.to_string())?;
+        let mut cache = self
+            .cache
+            .lock()
+            .map_err(|_| "the condensation cache was poisoned by a panicked run".to_string())?;
+        let sim = simulate_cached(&scene, &mut cache, &mut |_| {}).map_err(|e| e.to_string())?;
+        Ok(sim.summary.curve)
+    }
+}

@@ -1,0 +1,310 @@
+//! The fitted parameters, their bounds, and the map to an unbounded variable.
+//!
+//! Each parameter v in [lower, upper] is v = T(u) with u ∈ ℝ: log-scaled then logistic for
+//! the positive material values, logistic for the ratios. No clipping: every u is a valid v.
+
+use serde::{Deserialize, Serialize};
+
+use fracfit_specimen::scene::{Scene, SofteningName};
+
+use crate::CalibError;
+
+/// A parameter the calibration can free.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Param {
+    /// Tensile strength (MPa).
+    Strength,
+    /// Fracture energy (J/m²).
+    FractureEnergy,
+    /// Young's modulus (GPa).
+    YoungsModulus,
+    /// Bilinear softening: opening at the kink over the final opening (–).
+    KinkOpeningRatio,
+    /// Bilinear softening: force at the kink over the strength (–).
+    KinkForceRatio,
+}
+
+impl Param {
+    /// The key in results and requests, with its unit.
+    pub fn key(self) -> &'static str {
+        match self {
+            Self::Strength => "strength_mpa",
+            Self::FractureEnergy => "fracture_energy_j_m2",
+            Self::YoungsModulus => "youngs_modulus_gpa",
+            Self::KinkOpeningRatio => "softening_kink_opening_ratio",
+            Self::KinkForceRatio => "softening_kink_force_ratio",
+        }
+    }
+
+    /// Parses a `--fit` list: `strength`, `fracture_energy`, `youngs_modulus`,
+    /// `softening_shape` (both kink ratios), or any key.
+    pub fn parse_list(text: &str) -> Result<Vec<Self>, CalibError> {
+        let mut out = Vec::new();
+        for name in text.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+            let add: &[Self] = match name {
+                "strength" | "strength_mpa" => &[Self::Strength],
+                "fracture_energy" | "fracture_energy_j_m2" | "gf" => &[Self::FractureEnergy],
+                "youngs_modulus" | "youngs_modulus_gpa" | "e" => &[Self::YoungsModulus],
+                "softening_shape" => &[Self::KinkOpeningRatio, Self::KinkForceRatio],
+                "softening_kink_opening_ratio" => &[Self::KinkOpeningRatio],
+                "softening_kink_force_ratio" => &[Self::KinkForceRatio],
+                other => {
+                    return Err(CalibError::field(
+                        "fit",
+                        format!(
+                            "unknown parameter '{other}' (use strength, fracture_energy, \
+                             youngs_modulus, softening_shape)"
+                        ),
+                    ));
+                }
+            };
+            for p in add {
+                if !out.contains(p) {
+                    out.push(*p);
+                }
+            }
+        }
+        if out.is_empty() {
+            return Err(CalibError::field("fit", "names no parameter"));
+        }
+        Ok(out)
+    }
+
+    /// Whether the parameter is a ratio in (0, 1) (linear transform) or a positive value.
+    pub fn is_ratio(self) -> bool {
+        matches!(self, Self::KinkOpeningRatio | Self::KinkForceRatio)
+    }
+
+    /// The value in a scene, in the key's unit.
+    pub fn get(self, scene: &Scene) -> f64 {
+        let m = &scene.material;
+        match self {
+            Self::Strength => m.strength_mpa,
+            Self::FractureEnergy => m.fracture_energy_j_m2,
+            Self::YoungsModulus => m.youngs_modulus_gpa,
+            Self::KinkOpeningRatio => m.softening_kink.opening_ratio,
+            Self::KinkForceRatio => m.softening_kink.force_ratio,
+        }
+    }
+
+    /// Sets the value in a scene.
+    pub fn set(self, scene: &mut Scene, value: f64) {
+        let m = &mut scene.material;
+        match self {
+            Self::Strength => m.strength_mpa = value,
+            Self::FractureEnergy => m.fracture_energy_j_m2 = value,
+            Self::YoungsModulus => m.youngs_modulus_gpa = value,
+            Self::KinkOpeningRatio => m.softening_kink.opening_ratio = value,
+            Self::KinkForceRatio => m.softening_kink.force_ratio = value,
+        }
+    }
+
+    /// Default bounds about an initial guess: ×/÷ 4 for material values (×/÷ 3 for E), and
+    /// (0.02, 0.98) for ratios.
+    pub fn default_bounds(self, initial: f64) -> (f64, f64) {
+        match self {
+            Self::YoungsModulus => (initial / 3.0, initial * 3.0),
+            p if p.is_ratio() => (0.02, 0.98),
+            _ => (initial / 4.0, initial * 4.0),
+        }
+    }
+}
+
+/// One freed parameter with its bounds and initial guess (in the key's unit).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ParamSpec {
+    /// Which.
+    pub param: Param,
+    /// Initial guess.
+    pub initial: f64,
+    /// Lower bound.
+    pub lower: f64,
+    /// Upper bound.
+    pub upper: f64,
+}
+
+/// Bounds or an initial guess stated by the caller for one parameter.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParamOverride {
+    /// Initial guess (default: the scene's value).
+    pub initial: Option<f64>,
+    /// Lower bound.
+    pub lower: Option<f64>,
+    /// Upper bound.
+    pub upper: Option<f64>,
+}
+
+/// The parameter space of a calibration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Space {
+    /// The freed parameters, in order.
+    pub specs: Vec<ParamSpec>,
+}
+
+fn logistic(u: f64) -> f64 {
+    1.0 / (1.0 + (-u).exp())
+}
+
+impl Space {
+    /// The space for `params` with defaults from `scene` and any overrides (by key).
+    pub fn new(
+        scene: &Scene,
+        params: &[Param],
+        overrides: &std::collections::BTreeMap<String, ParamOverride>,
+    ) -> Result<Self, CalibError> {
+        for key in overrides.keys() {
+            if !params.iter().any(|p| p.key() == key) {
+                return Err(CalibError::field(
+                    format!("bounds.{key}"),
+                    "is not a fitted parameter",
+                ));
+            }
+        }
+        let mut specs = Vec::new();
+        for &param in params {
+            if param.is_ratio() && scene.material.softening != SofteningName::Bilinear {
+                return Err(CalibError::field(
+                    "fit",
+                    format!("{} needs material.softening = \"bilinear\"", param.key()),
+                ));
+            }
+            let o = overrides.get(param.key()).copied().unwrap_or_default();
+            let initial = o.initial.unwrap_or_else(|| param.get(scene));
+            let (lo, hi) = param.default_bounds(initial);
+            let spec = ParamSpec {
+                param,
+                initial,
+                lower: o.lower.unwrap_or(lo),
+                upper: o.upper.unwrap_or(hi),
+            };
+            let field = format!("bounds.{}", param.key());
+            if !(spec.lower.is_finite() && spec.upper.is_finite() && spec.lower < spec.upper) {
+                return Err(CalibError::field(
+                    field,
+                    format!("needs lower < upper, got {} and {}", spec.lower, spec.upper),
+                ));
+            }
+            if !param.is_ratio() && spec.lower <= 0.0 {
+                return Err(CalibError::field(field, "lower bound must be > 0"));
+            }
+            if param.is_ratio() && (spec.lower <= 0.0 || spec.upper >= 1.0) {
+                return Err(CalibError::field(
+                    field,
+                    "a ratio's bounds must lie in (0, 1)",
+                ));
+            }
+            if !(spec.initial > spec.lower && spec.initial < spec.upper) {
+                return Err(CalibError::field(
+                    format!("bounds.{}.initial", param.key()),
+                    format!(
+                        "{} lies outside ({}, {})",
+                        spec.initial, spec.lower, spec.upper
+                    ),
+                ));
+            }
+            specs.push(spec);
+        }
+        Ok(Self { specs })
+    }
+
+    /// Number of parameters.
+    pub fn len(&self) -> usize {
+        self.specs.len()
+    }
+
+    /// Whether no parameter is free.
+    pub fn is_empty(&self) -> bool {
+        self.specs.is_empty()
+    }
+
+    /// Where the bounds put a parameter, as a fraction t ∈ (0, 1) of the (log) range.
+    fn fraction(spec: &ParamSpec, v: f64) -> f64 {
+        if spec.param.is_ratio() {
+            (v - spec.lower) / (spec.upper - spec.lower)
+        } else {
+            (v / spec.lower).ln() / (spec.upper / spec.lower).ln()
+        }
+    }
+
+    fn from_fraction(spec: &ParamSpec, t: f64) -> f64 {
+        if spec.param.is_ratio() {
+            spec.lower + (spec.upper - spec.lower) * t
+        } else {
+            spec.lower * (spec.upper / spec.lower).powf(t)
+        }
+    }
+
+    /// Physical values of an unbounded point.
+    pub fn values(&self, u: &[f64]) -> Vec<f64> {
+        self.specs
+            .iter()
+            .zip(u)
+            .map(|(s, &u)| Self::from_fraction(s, logistic(u)))
+            .collect()
+    }
+
+    /// The unbounded point of physical values (strictly inside the bounds).
+    pub fn unbounded(&self, values: &[f64]) -> Vec<f64> {
+        self.specs
+            .iter()
+            .zip(values)
+            .map(|(s, &v)| {
+                let t = Self::fraction(s, v).clamp(1e-12, 1.0 - 1e-12);
+                (t / (1.0 - t)).ln()
+            })
+            .collect()
+    }
+
+    /// The unbounded point of a fraction t ∈ (0, 1) of each range (for start designs).
+    pub fn unbounded_of_fractions(&self, t: &[f64]) -> Vec<f64> {
+        t.iter()
+            .map(|&t| {
+                let t = t.clamp(1e-9, 1.0 - 1e-9);
+                (t / (1.0 - t)).ln()
+            })
+            .collect()
+    }
+
+    /// dv/du of each parameter at `u`.
+    pub fn derivative(&self, u: &[f64]) -> Vec<f64> {
+        self.specs
+            .iter()
+            .zip(u)
+            .map(|(s, &u)| {
+                let t = logistic(u);
+                let dt = t * (1.0 - t);
+                let v = Self::from_fraction(s, t);
+                if s.param.is_ratio() {
+                    (s.upper - s.lower) * dt
+                } else {
+                    v * (s.upper / s.lower).ln() * dt
+                }
+            })
+            .collect()
+    }
+
+    /// The fraction of each range at `u` (near 0 or 1: at a bound).
+    pub fn fractions(&self, u: &[f64]) -> Vec<f64> {
+        u.iter().map(|&u| logistic(u)).collect()
+    }
+
+    /// `key → value` of an unbounded point.
+    pub fn named(&self, u: &[f64]) -> std::collections::BTreeMap<String, f64> {
+        self.specs
+            .iter()
+            .zip(self.values(u))
+            .map(|(s, v)| (s.param.key().to_string(), v))
+            .collect()
+    }
+
+    /// A scene with the values of `u` set.
+    pub fn apply(&self, scene: &Scene, u: &[f64]) -> Scene {
+        let mut s = *scene;
+        for (spec, v) in self.specs.iter().zip(self.values(u)) {
+            spec.param.set(&mut s, v);
+        }
+        s
+    }
+}

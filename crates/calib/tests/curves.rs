@@ -1,0 +1,355 @@
+//! The measured-curve reader, table-driven: lab formats that must load, and malformed files
+//! that must fail naming the line and column.
+
+use fracfit_calib::curve::{ColumnChoice, CurveError, ForceUnit, MeasuredCurve, ReadOptions};
+
+/// A typical force–CMOD shape: F = peak·(c/cp)·e^(1 − c/cp), `n` points to 10·cp.
+fn shape(n: usize, peak: f64, cp: f64) -> Vec<(f64, f64)> {
+    (0..n)
+        .map(|i| {
+            let c = 10.0 * cp * i as f64 / (n - 1) as f64;
+            (c, peak * (c / cp) * (1.0 - c / cp).exp())
+        })
+        .collect()
+}
+
+/// Rows of `shape` formatted by `row`, after a header and preamble.
+fn file(preamble: &str, header: &str, n: usize, row: impl Fn(f64, f64) -> String) -> String {
+    let mut s = String::from(preamble);
+    s.push_str(header);
+    s.push('\n');
+    for (c, f) in shape(n, 3.5, 0.2) {
+        s.push_str(&row(c, f));
+        s.push('\n');
+    }
+    s
+}
+
+fn comma(c: f64, f: f64) -> String {
+    format!("{c:.5},{f:.5}")
+}
+
+/// Replaces line `line` (1-based) of `text`.
+fn with_line(text: &str, line: usize, new: &str) -> String {
+    text.lines()
+        .enumerate()
+        .map(|(i, l)| if i + 1 == line { new } else { l })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+enum Expect {
+    /// Loads; peak force (N) and a check on the source.
+    Loads(f64, fn(&MeasuredCurve) -> bool),
+    /// Fails at this line and column, with this in the message.
+    Fails(Option<usize>, Option<&'static str>, &'static str),
+}
+
+struct Case {
+    name: &'static str,
+    text: String,
+    options: ReadOptions,
+    expect: Expect,
+}
+
+fn gregoire() -> String {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../../shared/data/gregoire2013_beam4_half_notched_load_cmod_envelope.csv"
+    );
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{path}: {e}"))
+}
+
+fn cases() -> Vec<Case> {
+    let plain = file("", "CMOD (mm),Force (kN)", 60, comma);
+    let default = ReadOptions::default;
+    let mut out = vec![
+        Case {
+            name: "comma, kN from the header",
+            text: plain.clone(),
+            options: default(),
+            expect: Expect::Loads(3500.0, |c| c.source.force_unit.starts_with("kN")),
+        },
+        Case {
+            name: "semicolon, decimal comma, preamble, time column, Load [N]",
+            text: file(
+                "Machine: MTS 810\nOperator; J. Doe\nDate: 2026-12-13\n",
+                "Time (s);CMOD (mm);Load [N]",
+                60,
+                |c, f| format!("{:.2};{c:.5};{:.2}", c / 0.017, f * 1e3).replace('.', ","),
+            ),
+            options: default(),
+            expect: Expect::Loads(3500.0, |c| {
+                c.source.decimal_comma && c.source.preamble_lines == 3
+            }),
+        },
+        Case {
+            name: "tab separated, force recorded negative",
+            text: file("", "CMOD (mm)\tForce (kN)", 60, |c, f| {
+                format!("{c}\t{}", -f)
+            }),
+            options: default(),
+            expect: Expect::Loads(3500.0, |c| {
+                c.source.sign_flipped && c.source.delimiter.as_deref() == Some("\t")
+            }),
+        },
+        Case {
+            name: "CMOD in µm",
+            text: file("", "CMOD (µm),Force (kN)", 60, |c, f| {
+                format!("{},{f}", c * 1e3)
+            }),
+            options: default(),
+            expect: Expect::Loads(3500.0, |c| (c.summary().cmod_at_peak_mm - 0.2).abs() < 0.02),
+        },
+        Case {
+            name: "no force unit, stated by the caller",
+            text: file("", "cmod,force", 60, |c, f| format!("{c},{f}")),
+            options: ReadOptions {
+                force_unit: Some(ForceUnit::Kilonewton),
+                ..default()
+            },
+            expect: Expect::Loads(3500.0, |c| c.source.force_unit.contains("caller")),
+        },
+        Case {
+            name: "rows out of order and repeated CMODs",
+            text: {
+                let mut lines: Vec<String> = plain.lines().map(str::to_string).collect();
+                lines.swap(3, 4);
+                let dup = lines[10].clone();
+                lines.insert(11, dup);
+                lines.join("\n")
+            },
+            options: default(),
+            expect: Expect::Loads(3500.0, |c| {
+                c.source.reordered && c.source.duplicates_merged == 1
+            }),
+        },
+        Case {
+            name: "seating load of 0.2 kN before zeroing the gauge",
+            // A linear rise to 3.5 kN at 0.2 mm, then decay; the gauge was zeroed at 0.2 kN,
+            // 0.2/17.5 mm into it.
+            text: file("", "CMOD (mm),Force (kN)", 400, |c, _| {
+                let t = c + 0.2 / 17.5;
+                let f = if t <= 0.2 {
+                    17.5 * t
+                } else {
+                    3.5 * (-(t - 0.2) / 0.3).exp()
+                };
+                comma(c, f)
+            }),
+            options: default(),
+            expect: Expect::Loads(3500.0, |c| {
+                (c.source.seating_force_n - 200.0).abs() < 5.0
+                    && (c.source.cmod_shift_mm - 0.2 / 17.5).abs() < 1e-4
+                    && c.force_n[0] == 0.0
+            }),
+        },
+        Case {
+            name: "Grégoire envelope: mean of load_min and load_max",
+            text: gregoire(),
+            options: default(),
+            expect: Expect::Loads(998.9, |c| {
+                c.source.force_columns == ["load_min", "load_max"] && c.source.reordered
+            }),
+        },
+        Case {
+            name: "Grégoire envelope: the load_max column by name",
+            text: gregoire(),
+            options: ReadOptions {
+                column: ColumnChoice::Named("load_max".into()),
+                ..default()
+            },
+            expect: Expect::Loads(1111.0, |c| c.source.force_columns == ["load_max"]),
+        },
+        Case {
+            name: "JSON in N",
+            text: json("force_n", 1e3),
+            options: default(),
+            expect: Expect::Loads(3500.0, |c| c.source.format == "json"),
+        },
+        Case {
+            name: "JSON in kN",
+            text: json("force_kn", 1.0),
+            options: default(),
+            expect: Expect::Loads(3500.0, |c| c.source.force_unit.starts_with("kN")),
+        },
+    ];
+    out.extend(malformed(&plain));
+    out
+}
+
+fn json(field: &str, scale: f64) -> String {
+    let (c, f): (Vec<f64>, Vec<f64>) = shape(60, 3.5, 0.2)
+        .into_iter()
+        .map(|(c, f)| (c, f * scale))
+        .unzip();
+    format!(
+        "{{\"cmod_mm\": {}, \"{field}\": {}}}",
+        serde_json::to_string(&c).unwrap_or_default(),
+        serde_json::to_string(&f).unwrap_or_default()
+    )
+}
+
+fn malformed(plain: &str) -> Vec<Case> {
+    let default = ReadOptions::default;
+    vec![
+        Case {
+            name: "a word where a number should be",
+            text: with_line(plain, 8, "0.02373,abc"),
+            options: default(),
+            expect: Expect::Fails(Some(8), Some("Force (kN)"), "'abc' is not a number"),
+        },
+        Case {
+            name: "NaN in a cell",
+            text: with_line(plain, 12, "NaN,1.0"),
+            options: default(),
+            expect: Expect::Fails(Some(12), Some("CMOD (mm)"), "not a finite number"),
+        },
+        Case {
+            name: "a short row",
+            text: with_line(plain, 5, "0.0102"),
+            options: default(),
+            expect: Expect::Fails(Some(5), Some("Force (kN)"), "missing"),
+        },
+        Case {
+            name: "fewer than 20 points",
+            text: file("", "CMOD (mm),Force (kN)", 12, comma),
+            options: default(),
+            expect: Expect::Fails(Some(13), None, "at least 20"),
+        },
+        Case {
+            name: "no peak: force still rising",
+            text: file("", "CMOD (mm),Force (kN)", 60, |c, _| comma(c, 1.0 + c)),
+            options: default(),
+            expect: Expect::Fails(Some(61), Some("Force (kN)"), "no peak"),
+        },
+        Case {
+            name: "CMOD decreasing overall",
+            text: file("", "CMOD (mm),Force (kN)", 60, |c, f| comma(2.0 - c, f)),
+            options: default(),
+            expect: Expect::Fails(Some(61), Some("CMOD (mm)"), "does not increase"),
+        },
+        Case {
+            name: "every force zero",
+            text: file("", "CMOD (mm),Force (kN)", 60, |c, _| comma(c, 0.0)),
+            options: default(),
+            expect: Expect::Fails(None, Some("Force (kN)"), "every force is zero"),
+        },
+        Case {
+            name: "no header naming CMOD and force",
+            text: file("", "x,y", 60, comma),
+            options: default(),
+            expect: Expect::Fails(None, None, "no header line"),
+        },
+        Case {
+            name: "unknown force unit",
+            text: file("", "CMOD (mm),Force (tonnes)", 60, comma),
+            options: default(),
+            expect: Expect::Fails(Some(1), Some("Force (tonnes)"), "unknown force unit"),
+        },
+        Case {
+            name: "several force columns and no choice",
+            text: file("", "CMOD (mm),Force A (kN),Force B (kN)", 60, |c, f| {
+                format!("{c},{f},{f}")
+            }),
+            options: default(),
+            expect: Expect::Fails(Some(1), None, "several force columns"),
+        },
+        Case {
+            name: "a named column that is not there",
+            text: plain.to_string(),
+            options: ReadOptions {
+                column: ColumnChoice::Named("load_mean".into()),
+                ..default()
+            },
+            expect: Expect::Fails(Some(1), Some("load_mean"), "no such column"),
+        },
+        Case {
+            name: "JSON with a null force",
+            text: json("force_n", 1e3).replacen("\"force_n\": [0.0", "\"force_n\": [null", 1),
+            options: default(),
+            expect: Expect::Fails(None, Some("force_n[0]"), "null or not finite"),
+        },
+    ]
+}
+
+fn check_error(name: &str, e: &CurveError, line: Option<usize>, column: Option<&str>, text: &str) {
+    assert_eq!(e.line, line, "{name}: line in '{e}'");
+    assert_eq!(e.column.as_deref(), column, "{name}: column in '{e}'");
+    assert!(e.reason.contains(text), "{name}: '{e}' should say '{text}'");
+    if let Some(l) = line {
+        assert!(
+            e.to_string().contains(&format!("line {l}")),
+            "{name}: '{e}'"
+        );
+    }
+}
+
+#[test]
+fn lab_formats_load_and_malformed_files_name_line_and_column() {
+    let cases = cases();
+    assert!(cases.len() >= 12);
+    for case in &cases {
+        let got = MeasuredCurve::read(&case.text, &case.options);
+        match (&case.expect, got) {
+            (Expect::Loads(peak_n, check), Ok(c)) => {
+                let s = c.summary();
+                assert!(
+                    (s.peak_force_n - peak_n).abs() < 0.01 * peak_n,
+                    "{}: peak {} N, expected {peak_n}",
+                    case.name,
+                    s.peak_force_n
+                );
+                assert!(check(&c), "{}: source {:?}", case.name, c.source);
+                assert!(
+                    c.cmod_mm.windows(2).all(|w| w[1] > w[0]) && c.cmod_mm[0] >= 0.0,
+                    "{}: CMOD not increasing from ≥ 0",
+                    case.name
+                );
+            }
+            (Expect::Fails(line, column, text), Err(e)) => {
+                println!("{}: {e}", case.name);
+                check_error(case.name, &e, *line, *column, text);
+            }
+            (Expect::Loads(..), Err(e)) => panic!("{}: refused: {e}", case.name),
+            (Expect::Fails(..), Ok(c)) => panic!("{}: loaded {:?}", case.name, c.summary()),
+        }
+    }
+}
+
+#[test]
+fn gregoire_mean_is_the_mean_of_the_envelope_columns() {
+    let text = gregoire();
+    let read = |column: ColumnChoice| {
+        MeasuredCurve::read(
+            &text,
+            &ReadOptions {
+                column,
+                ..ReadOptions::default()
+            },
+        )
+        .expect("loads")
+    };
+    let mean = read(ColumnChoice::Mean);
+    let lo = read(ColumnChoice::Named("load_min".into()));
+    let hi = read(ColumnChoice::Named("load_max".into()));
+    let (m, l, h) = (mean.summary(), lo.summary(), hi.summary());
+    assert!(l.peak_force_n < m.peak_force_n && m.peak_force_n < h.peak_force_n);
+    // The README: peak 0.93–1.11 kN at about 0.02 mm, CMOD to 0.203 mm.
+    assert!(
+        (930.0..=940.0).contains(&l.peak_force_n),
+        "{}",
+        l.peak_force_n
+    );
+    assert!(
+        (1105.0..=1115.0).contains(&h.peak_force_n),
+        "{}",
+        h.peak_force_n
+    );
+    assert!((0.015..0.025).contains(&m.cmod_at_peak_mm));
+    assert!(
+        (m.final_cmod_mm - 0.203).abs() < 0.005,
+        "{}",
+        m.final_cmod_mm
+    );
+}

@@ -1,0 +1,225 @@
+//! `fracfit calibrate --scene SCENE --data CURVE`: fit strength and fracture energy (and on
+//! request E and the softening shape) to a measured force–CMOD curve.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use anyhow::Context;
+use clap::Args;
+use fracfit_calib::{
+    Calibration, ColumnChoice, ForceUnit, MeasuredCurve, Method, Param, Progress, ProgressSink,
+    ReadOptions, SceneForward, SolverConfig, Space, calibrate,
+};
+
+use crate::plot::{Series, svg};
+use crate::simulate::load_scene;
+
+/// Arguments of `calibrate`.
+#[derive(Debug, Args)]
+pub struct CalibrateArgs {
+    /// Scene file (JSON): specimen, packing, material (its values are the initial guess).
+    #[arg(long)]
+    pub scene: PathBuf,
+    /// Measured curve: CSV as lab machines write it, or JSON `{cmod_mm, force_n}`.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Override a scene field, e.g. `--set packing.radius_mm=1.0` (repeatable).
+    #[arg(long = "set", value_name = "DOTTED.PATH=VALUE")]
+    pub set: Vec<String>,
+    /// Parameters to fit: strength, fracture_energy, youngs_modulus, softening_shape.
+    #[arg(long, default_value = "strength,fracture_energy")]
+    pub fit: String,
+    /// `nelder-mead` or `lm` (Levenberg–Marquardt).
+    #[arg(long, default_value = "lm")]
+    pub solver: String,
+    /// Most forward runs.
+    #[arg(long, default_value_t = 150)]
+    pub max_evals: usize,
+    /// Wall-time budget (s).
+    #[arg(long)]
+    pub time_budget_s: Option<f64>,
+    /// Starts (the initial guess, then a Halton design).
+    #[arg(long, default_value_t = 1)]
+    pub starts: usize,
+    /// Seed of the start design.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Force column when the file has several: a name, or `mean` (default: the only one, or
+    /// the mean of a min/max pair).
+    #[arg(long, default_value = "auto")]
+    pub column: String,
+    /// Force unit when the header does not state it: `N` or `kN`.
+    #[arg(long)]
+    pub force_unit: Option<String>,
+    /// Compared curve points.
+    #[arg(long, default_value_t = 100)]
+    pub points: usize,
+    /// Weight of an extra peak-force residual (0: none).
+    #[arg(long, default_value_t = 0.0)]
+    pub peak_weight: f64,
+    /// Weight of an extra Gf (area) residual (0: none).
+    #[arg(long, default_value_t = 0.0)]
+    pub gf_weight: f64,
+    /// Print the result as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Draw the measured and fitted curves (SVG).
+    #[arg(long, value_name = "FILE.svg")]
+    pub plot: Option<PathBuf>,
+    /// No progress lines on stderr.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Reads a measured curve file.
+pub fn load_curve(path: &PathBuf, options: &ReadOptions) -> anyhow::Result<MeasuredCurve> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read the curve file {}", path.display()))?;
+    MeasuredCurve::read(&text, options).with_context(|| format!("{}", path.display()))
+}
+
+/// Runs the command.
+pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
+    let scene = load_scene(&args.scene, &args.set)?;
+    let force_unit = match &args.force_unit {
+        Some(u) => Some(
+            ForceUnit::parse(u)
+                .ok_or_else(|| anyhow::anyhow!("--force-unit: '{u}' is not N or kN"))?,
+        ),
+        None => None,
+    };
+    let options = ReadOptions {
+        force_unit,
+        column: ColumnChoice::parse(&args.column),
+    };
+    let measured = load_curve(&args.data, &options)?;
+    let params = Param::parse_list(&args.fit)?;
+    let space = Space::new(&scene, &params, &Default::default())?;
+    let mut config = SolverConfig {
+        method: Method::parse(&args.solver)?,
+        max_evaluations: args.max_evals,
+        time_budget_s: args.time_budget_s,
+        starts: args.starts,
+        seed: args.seed,
+        ..SolverConfig::default()
+    };
+    config.residuals.points = args.points;
+    config.residuals.peak_weight = args.peak_weight;
+    config.residuals.gf_weight = args.gf_weight;
+    let summary = measured.summary();
+    if !args.quiet {
+        eprintln!(
+            "calibrate: {} points, peak {:.1} N at {:.4} mm, final CMOD {:.3} mm; force unit {}",
+            summary.points,
+            summary.peak_force_n,
+            summary.cmod_at_peak_mm,
+            summary.final_cmod_mm,
+            measured.source.force_unit
+        );
+        for w in &measured.source.warnings {
+            eprintln!("calibrate: warning: {w}");
+        }
+    }
+    let forward = SceneForward::new(&scene, summary.final_cmod_mm);
+    let quiet = args.quiet;
+    let sink: ProgressSink = Arc::new(move |p: &Progress| {
+        if !quiet {
+            eprintln!("{}", progress_line(p));
+        }
+    });
+    let result = calibrate(&forward, space, &measured, config, sink)?;
+    if let Some(path) = &args.plot {
+        std::fs::write(path, plot(&result))
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&result)?);
+    } else {
+        print_table(&result);
+    }
+    Ok(())
+}
+
+fn progress_line(p: &Progress) -> String {
+    let values: Vec<String> = p
+        .best_parameters
+        .iter()
+        .map(|(k, v)| format!("{k} {v:.4}"))
+        .collect();
+    format!(
+        "calibrate: start {} iteration {:3}  runs {:3}  best Σr² {:.3e}  {}  {:.1} s",
+        p.start + 1,
+        p.iteration,
+        p.evaluations,
+        p.best_cost,
+        values.join("  "),
+        p.elapsed_s
+    )
+}
+
+fn plot(r: &Calibration) -> String {
+    let title = format!(
+        "calibration — RMS {:.2}% of peak, {} runs, {:.1} s",
+        r.rms_error_pct_of_peak, r.evaluations, r.wall_s
+    );
+    let series = [
+        Series {
+            name: "measured",
+            points: &r.curve_measured,
+            colour: "#7f8c8d",
+        },
+        Series {
+            name: "fitted",
+            points: &r.curve_fit,
+            colour: "#c0392b",
+        },
+    ];
+    svg(&title, "CMOD (mm)", &series)
+}
+
+fn print_table(r: &Calibration) {
+    println!(
+        "{:<30} {:>12} {:>12} {:>12} {:>22}",
+        "parameter", "value", "± std error", "(JᵀJ)", "bounds"
+    );
+    for (k, p) in &r.parameters {
+        let se = |x: Option<f64>| x.map_or("—".to_string(), |x| format!("{x:.4}"));
+        println!(
+            "{k:<30} {:>12.4} {:>12} {:>12} {:>22}",
+            p.value,
+            se(p.std_error),
+            se(p.std_error_jtj),
+            format!("({:.3}, {:.3})", p.lower, p.upper)
+        );
+    }
+    if r.correlation.matrix.len() > 1 {
+        println!("correlation ({}):", r.correlation.parameters.join(", "));
+        for row in &r.correlation.matrix {
+            let cells: Vec<String> = row.iter().map(|c| format!("{c:7.3}")).collect();
+            println!("  {}", cells.join(" "));
+        }
+    }
+    let rows = [
+        (
+            "RMS error",
+            format!("{:.3} % of peak", r.rms_error_pct_of_peak),
+        ),
+        (
+            "peak force error",
+            format!("{:+.3} %", r.peak_force_error_pct),
+        ),
+        ("Gf (area) error", format!("{:+.3} %", r.gf_error_pct)),
+        (
+            "forward runs (failed)",
+            format!("{} ({})", r.evaluations, r.failed_evaluations),
+        ),
+        ("wall time", format!("{:.2} s", r.wall_s)),
+        ("converged", format!("{} ({})", r.converged, r.termination)),
+    ];
+    for (k, v) in rows {
+        println!("{k:<30} {v}");
+    }
+    for w in &r.warnings {
+        println!("warning: {w}");
+    }
+}
