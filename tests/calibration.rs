@@ -224,8 +224,7 @@ fn envelope_column(raw: &str, name: &str) -> MeasuredCurve {
 fn gregoire_envelope_calibration_converges_and_bilinear_softening_fits_it_better() {
     let raw = text("examples/gregoire2013_mean.csv");
     let measured = MeasuredCurve::read(&raw, &ReadOptions::default()).expect("example curve");
-    let envelope_raw =
-        text("../shared/data/gregoire2013_beam4_half_notched_load_cmod_envelope.csv");
+    let envelope_raw = text("examples/gregoire2013_beam4_half_notched_load_cmod_envelope.csv");
     let (lo, hi) = (
         envelope_column(&envelope_raw, "load_min"),
         envelope_column(&envelope_raw, "load_max"),

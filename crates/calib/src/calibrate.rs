@@ -87,6 +87,74 @@ impl Default for SolverConfig {
     }
 }
 
+/// What a caller states (CLI flags, API fields), validated into a [`SolverConfig`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitOptions<'a> {
+    /// `lm` or `nelder-mead`.
+    pub solver: &'a str,
+    /// Most forward runs (1–10000).
+    pub max_evals: usize,
+    /// Starts (1–64).
+    pub starts: usize,
+    /// Seed of the start design.
+    pub seed: u64,
+    /// Wall-time budget (s, > 0).
+    pub time_budget_s: Option<f64>,
+    /// Compared points (10–2000).
+    pub points: usize,
+    /// Peak-force residual weight (≥ 0).
+    pub peak_weight: f64,
+    /// Gf residual weight (≥ 0).
+    pub gf_weight: f64,
+}
+
+impl FitOptions<'_> {
+    /// The solver configuration, or the first field out of range.
+    pub fn config(&self) -> Result<SolverConfig, CalibError> {
+        let range = |field: &str, v: usize, lo: usize, hi: usize| {
+            if (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err(CalibError::field(
+                    field,
+                    format!("must lie in {lo}–{hi}, got {v}"),
+                ))
+            }
+        };
+        range("max_evals", self.max_evals, 1, 10_000)?;
+        range("starts", self.starts, 1, 64)?;
+        range("points", self.points, 10, 2000)?;
+        for (field, w) in [
+            ("peak_weight", self.peak_weight),
+            ("gf_weight", self.gf_weight),
+        ] {
+            if !(w.is_finite() && w >= 0.0) {
+                return Err(CalibError::field(field, format!("must be ≥ 0, got {w}")));
+            }
+        }
+        if let Some(t) = self.time_budget_s
+            && !(t.is_finite() && t > 0.0)
+        {
+            return Err(CalibError::field(
+                "time_budget_s",
+                format!("must be > 0, got {t}"),
+            ));
+        }
+        let mut config = SolverConfig {
+            method: Method::parse(self.solver)?,
+            max_evaluations: self.max_evals,
+            time_budget_s: self.time_budget_s,
+            starts: self.starts,
+            seed: self.seed,
+            ..SolverConfig::default()
+        };
+        config.residuals.points = self.points;
+        config.residuals.peak_weight = self.peak_weight;
+        config.residuals.gf_weight = self.gf_weight;
+        Ok(config)
+    }
+}
+
 /// Progress after an iteration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Progress {

@@ -19,7 +19,7 @@ pub mod twin;
 pub mod uncertainty;
 
 pub use calibrate::{
-    Calibration, Calibrator, Method, Progress, ProgressSink, SolverConfig, calibrate,
+    Calibration, Calibrator, FitOptions, Method, Progress, ProgressSink, SolverConfig, calibrate,
 };
 pub use curve::{ColumnChoice, CurveError, ForceUnit, MeasuredCurve, ReadOptions};
 pub use forward::{Forward, SceneForward};

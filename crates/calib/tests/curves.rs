@@ -55,7 +55,7 @@ struct Case {
 fn gregoire() -> String {
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/data/gregoire2013_beam4_half_notched_load_cmod_envelope.csv"
+        "/../../examples/gregoire2013_beam4_half_notched_load_cmod_envelope.csv"
     );
     std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{path}: {e}"))
 }

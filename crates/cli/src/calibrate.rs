@@ -7,8 +7,8 @@ use std::sync::Arc;
 use anyhow::Context;
 use clap::Args;
 use fracfit_calib::{
-    Calibration, ColumnChoice, ForceUnit, MeasuredCurve, Method, Param, Progress, ProgressSink,
-    ReadOptions, SceneForward, SolverConfig, Space, calibrate,
+    Calibration, ColumnChoice, FitOptions, ForceUnit, MeasuredCurve, Param, Progress, ProgressSink,
+    ReadOptions, SceneForward, Space, calibrate,
 };
 
 use crate::plot::{Series, svg};
@@ -95,17 +95,17 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
     let measured = load_curve(&args.data, &options)?;
     let params = Param::parse_list(&args.fit)?;
     let space = Space::new(&scene, &params, &Default::default())?;
-    let mut config = SolverConfig {
-        method: Method::parse(&args.solver)?,
-        max_evaluations: args.max_evals,
-        time_budget_s: args.time_budget_s,
+    let config = FitOptions {
+        solver: &args.solver,
+        max_evals: args.max_evals,
         starts: args.starts,
         seed: args.seed,
-        ..SolverConfig::default()
-    };
-    config.residuals.points = args.points;
-    config.residuals.peak_weight = args.peak_weight;
-    config.residuals.gf_weight = args.gf_weight;
+        time_budget_s: args.time_budget_s,
+        points: args.points,
+        peak_weight: args.peak_weight,
+        gf_weight: args.gf_weight,
+    }
+    .config()?;
     let summary = measured.summary();
     if !args.quiet {
         eprintln!(

@@ -5,6 +5,7 @@
 mod bench;
 mod calibrate;
 mod plot;
+mod serve;
 mod simulate;
 mod validate;
 
@@ -48,6 +49,20 @@ enum Command {
     /// under Levenberg–Marquardt or Nelder–Mead, and prints the fitted values with standard
     /// errors (MPa, J/m², GPa), their correlation and the fit errors (% of the measured peak).
     Calibrate(calibrate::CalibrateArgs),
+    /// Serve the REST API (`/v1`), the job queue's workers and the dashboard (`/`).
+    ///
+    /// Jobs live in the SQLite file; a job left running by a stopped server is queued again at
+    /// the next start. SIGTERM or Ctrl-C stops gracefully: running jobs go back to the queue.
+    Serve(serve::ServeArgs),
+    /// API tokens: `fracfit token add NAME` prints a new token; once one exists, writes need it.
+    #[command(subcommand)]
+    Token(TokenCommand),
+}
+
+#[derive(Debug, Subcommand)]
+enum TokenCommand {
+    /// Create a token (printed once; only its hash is stored).
+    Add(serve::TokenArgs),
 }
 
 fn main() -> ExitCode {
@@ -57,6 +72,8 @@ fn main() -> ExitCode {
         Command::Simulate(args) => simulate::run(&args),
         Command::Bench(args) => bench::run(&args),
         Command::Calibrate(args) => calibrate::run(&args),
+        Command::Serve(args) => serve::run(&args),
+        Command::Token(TokenCommand::Add(args)) => serve::add_token(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,229 @@
+openapi: 3.1.0
+info:
+  title: fracfit
+  version: 0.1.0
+  description: >
+    Calibrates bonded-particle fracture models of asphalt concrete against lab force–CMOD
+    curves. Units are in the field names (cmod_mm, force_n, strength_mpa, fracture_energy_j_m2,
+    youngs_modulus_gpa); times are RFC 3339 UTC. Errors are RFC 9457 problem+json with
+    field-level detail. Once an API token exists, writes need `Authorization: Bearer TOKEN`.
+servers:
+  - url: http://localhost:8080
+paths:
+  /v1/experiments:
+    post:
+      summary: Upload a measured force–CMOD curve
+      description: >
+        CSV as lab machines write it (comma, semicolon or tab; decimal comma; preamble lines;
+        headers such as `CMOD (mm)`, `Force (kN)`, `Load [N]`), as the body (`text/csv`) or
+        the `file` field of a multipart form, or JSON `{cmod_mm, force_n}`. The same bytes
+        uploaded again return the stored experiment (200).
+      parameters:
+        - { name: name, in: query, schema: { type: string } }
+        - { name: force_unit, in: query, schema: { type: string, enum: [N, kN] }, description: Force unit when the header does not state it }
+        - { name: column, in: query, schema: { type: string }, description: "Force column: auto, mean, or a header name" }
+      requestBody:
+        required: true
+        content:
+          text/csv: { schema: { type: string } }
+          application/json: { schema: { $ref: '#/components/schemas/CurveJson' } }
+          multipart/form-data:
+            schema: { type: object, properties: { file: { type: string, format: binary } } }
+      responses:
+        '201': { description: Stored, headers: { Location: { schema: { type: string } } }, content: { application/json: { schema: { $ref: '#/components/schemas/Experiment' } } } }
+        '200': { description: Already stored (same content hash), content: { application/json: { schema: { $ref: '#/components/schemas/Experiment' } } } }
+        '413': { $ref: '#/components/responses/Problem' }
+        '422': { $ref: '#/components/responses/Problem' }
+    get:
+      summary: List experiments, newest first
+      parameters:
+        - $ref: '#/components/parameters/PageSize'
+        - $ref: '#/components/parameters/PageToken'
+      responses:
+        '200': { description: A page, content: { application/json: { schema: { type: object, properties: { items: { type: array, items: { $ref: '#/components/schemas/Experiment' } }, next_page_token: { type: [string, 'null'] } } } } } }
+        '422': { $ref: '#/components/responses/Problem' }
+  /v1/experiments/{id}:
+    get:
+      summary: One experiment with its cleaned curve
+      parameters: [ { $ref: '#/components/parameters/Id' } ]
+      responses:
+        '200': { description: The experiment, content: { application/json: { schema: { $ref: '#/components/schemas/Experiment' } } } }
+        '404': { $ref: '#/components/responses/Problem' }
+  /v1/calibrations:
+    post:
+      summary: Queue a calibration
+      parameters: [ { $ref: '#/components/parameters/IdempotencyKey' } ]
+      requestBody:
+        required: true
+        content: { application/json: { schema: { $ref: '#/components/schemas/CalibrationRequest' } } }
+      responses:
+        '202': { description: Queued, headers: { Location: { schema: { type: string } } }, content: { application/json: { schema: { $ref: '#/components/schemas/Job' } } } }
+        '401': { $ref: '#/components/responses/Problem' }
+        '409': { $ref: '#/components/responses/Problem' }
+        '422': { $ref: '#/components/responses/Problem' }
+        '503': { $ref: '#/components/responses/Problem' }
+  /v1/calibrations/{id}:
+    get:
+      summary: A calibration's state, progress and, when done, its result
+      parameters: [ { $ref: '#/components/parameters/Id' } ]
+      responses:
+        '200': { description: The job, content: { application/json: { schema: { $ref: '#/components/schemas/Job' } } } }
+        '404': { $ref: '#/components/responses/Problem' }
+  /v1/calibrations/{id}/events:
+    get:
+      summary: Server-sent events, one `progress` per optimiser iteration, then `end`
+      parameters: [ { $ref: '#/components/parameters/Id' } ]
+      responses:
+        '200': { description: An event stream, content: { text/event-stream: { schema: { type: string } } } }
+        '404': { $ref: '#/components/responses/Problem' }
+  /v1/calibrations/{id}/cancel:
+    post:
+      summary: Cancel (a queued job at once, a running one at its next forward run)
+      parameters: [ { $ref: '#/components/parameters/Id' } ]
+      responses:
+        '202': { description: Cancelled or flagged, content: { application/json: { schema: { $ref: '#/components/schemas/Job' } } } }
+        '404': { $ref: '#/components/responses/Problem' }
+  /v1/simulations:
+    post:
+      summary: Queue a forward run of a scene
+      parameters: [ { $ref: '#/components/parameters/IdempotencyKey' } ]
+      requestBody:
+        required: true
+        content: { application/json: { schema: { $ref: '#/components/schemas/SimulationRequest' } } }
+      responses:
+        '202': { description: Queued, headers: { Location: { schema: { type: string } } }, content: { application/json: { schema: { $ref: '#/components/schemas/Job' } } } }
+        '422': { $ref: '#/components/responses/Problem' }
+        '503': { $ref: '#/components/responses/Problem' }
+  /v1/simulations/{id}:
+    get:
+      summary: A simulation's state and, when done, its summary with the curves
+      parameters: [ { $ref: '#/components/parameters/Id' } ]
+      responses:
+        '200': { description: The job, content: { application/json: { schema: { $ref: '#/components/schemas/Job' } } } }
+        '404': { $ref: '#/components/responses/Problem' }
+  /v1/simulations/{id}/cancel:
+    post:
+      summary: Cancel a queued simulation (a running one finishes; forward runs take seconds)
+      parameters: [ { $ref: '#/components/parameters/Id' } ]
+      responses:
+        '202': { description: Cancelled or flagged, content: { application/json: { schema: { $ref: '#/components/schemas/Job' } } } }
+        '404': { $ref: '#/components/responses/Problem' }
+  /v1/jobs:
+    get:
+      summary: Run history, newest first, with counts per state
+      parameters:
+        - { name: state, in: query, schema: { type: string, enum: [queued, running, succeeded, failed, cancelled] } }
+        - { name: kind, in: query, schema: { type: string, enum: [calibration, simulation] } }
+        - $ref: '#/components/parameters/PageSize'
+        - $ref: '#/components/parameters/PageToken'
+      responses:
+        '200': { description: A page, content: { application/json: { schema: { type: object, properties: { items: { type: array, items: { $ref: '#/components/schemas/Job' } }, next_page_token: { type: [string, 'null'] }, counts: { type: object, additionalProperties: { type: integer } } } } } } }
+        '422': { $ref: '#/components/responses/Problem' }
+  /v1/openapi.json:
+    get:
+      summary: This document as JSON
+      responses:
+        '200': { description: OpenAPI 3.1, content: { application/json: { schema: { type: object } } } }
+  /healthz:
+    get:
+      summary: Health (the database answers)
+      responses:
+        '200': { description: Healthy, content: { application/json: { schema: { type: object, properties: { status: { type: string }, workers: { type: integer }, busy: { type: integer } } } } } }
+        '503': { $ref: '#/components/responses/Problem' }
+  /metrics:
+    get:
+      summary: Prometheus metrics (jobs by state, queue depth, busy workers, job durations)
+      responses:
+        '200': { description: Prometheus text format, content: { text/plain: { schema: { type: string } } } }
+  /:
+    get:
+      summary: The dashboard (HTML)
+      responses:
+        '200': { description: The page, content: { text/html: { schema: { type: string } } } }
+components:
+  parameters:
+    Id: { name: id, in: path, required: true, schema: { type: integer } }
+    PageSize: { name: page_size, in: query, schema: { type: integer, minimum: 1, maximum: 200, default: 20 } }
+    PageToken: { name: page_token, in: query, schema: { type: string }, description: next_page_token of the previous page }
+    IdempotencyKey: { name: Idempotency-Key, in: header, schema: { type: string, maxLength: 200 }, description: The same key returns the job first queued with it }
+  responses:
+    Problem:
+      description: RFC 9457 problem details
+      content: { application/problem+json: { schema: { $ref: '#/components/schemas/Problem' } } }
+  schemas:
+    Problem:
+      type: object
+      required: [type, title, status, detail]
+      properties:
+        type: { type: string }
+        title: { type: string }
+        status: { type: integer }
+        detail: { type: string }
+        errors:
+          type: array
+          items: { type: object, required: [field, message], properties: { field: { type: string }, line: { type: integer }, message: { type: string } } }
+    CurveJson:
+      type: object
+      required: [cmod_mm]
+      properties:
+        cmod_mm: { type: array, items: { type: number } }
+        force_n: { type: array, items: { type: number } }
+        force_kn: { type: array, items: { type: number } }
+    Experiment:
+      type: object
+      properties:
+        id: { type: integer }
+        name: { type: string }
+        created_at: { type: string, format: date-time }
+        content_hash: { type: string, description: sha256 of the upload }
+        content_type: { type: string }
+        summary: { type: object, description: "curve: points, peak_force_n, cmod_at_peak_mm, final_cmod_mm, …; source: delimiter, decimal comma, units found, sign flipped, seating load removed" }
+        curve: { type: object, description: "The cleaned curve: cmod_mm[], force_n[], source (GET by id only)" }
+    SceneRef:
+      description: A scene object (see the README's scene fields) or a bundled example's name
+      oneOf:
+        - { type: string, enum: [dct_homogeneous, seb_gregoire2013] }
+        - { type: object }
+    CalibrationRequest:
+      type: object
+      required: [experiment_id, scene]
+      additionalProperties: false
+      properties:
+        experiment_id: { type: integer }
+        scene: { $ref: '#/components/schemas/SceneRef' }
+        set: { type: array, items: { type: string }, description: "Scene overrides, dotted.path=value" }
+        fit: { type: array, items: { type: string, enum: [strength, fracture_energy, youngs_modulus, softening_shape] }, default: [strength, fracture_energy] }
+        solver: { type: string, enum: [lm, nelder-mead], default: lm }
+        max_evals: { type: integer, minimum: 1, maximum: 10000, default: 150 }
+        starts: { type: integer, minimum: 1, maximum: 64, default: 1 }
+        seed: { type: integer, default: 0 }
+        time_budget_s: { type: number }
+        points: { type: integer, minimum: 10, maximum: 2000, default: 100 }
+        peak_weight: { type: number, default: 0 }
+        gf_weight: { type: number, default: 0 }
+        bounds: { type: object, additionalProperties: { type: object, properties: { initial: { type: number }, lower: { type: number }, upper: { type: number } } } }
+    SimulationRequest:
+      type: object
+      required: [scene]
+      additionalProperties: false
+      properties:
+        scene: { $ref: '#/components/schemas/SceneRef' }
+        set: { type: array, items: { type: string } }
+    Job:
+      type: object
+      properties:
+        id: { type: integer }
+        kind: { type: string, enum: [calibration, simulation] }
+        state: { type: string, enum: [queued, running, succeeded, failed, cancelled] }
+        attempts: { type: integer, description: Runs interrupted by a stopped server }
+        created_at: { type: string, format: date-time }
+        started_at: { type: [string, 'null'], format: date-time }
+        finished_at: { type: [string, 'null'], format: date-time }
+        duration_s: { type: [number, 'null'] }
+        experiment_id: { type: [integer, 'null'] }
+        cancel_requested: { type: boolean }
+        progress: { type: [object, 'null'], description: "Calibration: start, iteration, evaluations, best_cost, best_parameters, elapsed_s. Simulation: step, fraction, cmod_mm, force_n" }
+        result: { type: [object, 'null'], description: "Calibration: parameters {value, std_error, lower, upper}, correlation, rms_error_pct_of_peak, peak_force_error_pct, evaluations, wall_s, converged, warnings, curve_fit, curve_measured. Simulation: the forward-run summary" }
+        error: { type: [string, 'null'] }
+        spec: { type: object, description: The request as accepted }
+        links: { type: object }

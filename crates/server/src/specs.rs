@@ -1,0 +1,190 @@
+//! Job requests: what a calibration or a simulation asks for, validated at submission so a
+//! bad request is a 422 naming the field and never a failed job.
+
+use std::collections::BTreeMap;
+
+use fracfit_calib::{FitOptions, Param, ParamOverride, SolverConfig, Space};
+use fracfit_specimen::Scene;
+use serde::{Deserialize, Serialize};
+
+use crate::problem::Problem;
+
+/// Bundled scenes a request may name instead of sending one.
+pub const EXAMPLES: [(&str, &str); 2] = [
+    (
+        "dct_homogeneous",
+        include_str!("../../../examples/dct_homogeneous.json"),
+    ),
+    (
+        "seb_gregoire2013",
+        include_str!("../../../examples/seb_gregoire2013.json"),
+    ),
+];
+
+/// Most particles a submitted scene may have (estimated from its area and radius).
+pub const MAX_PARTICLES: f64 = 150_000.0;
+
+/// A scene inline or by example name.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum SceneRef {
+    /// An example's name.
+    Example(String),
+    /// A scene object.
+    Inline(serde_json::Value),
+}
+
+impl SceneRef {
+    /// The scene JSON text.
+    fn text(&self) -> Result<String, Problem> {
+        match self {
+            Self::Example(name) => EXAMPLES
+                .iter()
+                .find(|(n, _)| n == name)
+                .map(|(_, t)| t.to_string())
+                .ok_or_else(|| {
+                    Problem::field(
+                        "scene",
+                        format!(
+                            "no example '{name}' (examples: {})",
+                            EXAMPLES.map(|e| e.0).join(", ")
+                        ),
+                    )
+                }),
+            Self::Inline(v) => Ok(v.to_string()),
+        }
+    }
+
+    /// The parsed scene with overrides, within the server's particle limit.
+    pub fn resolve(&self, set: &[String]) -> Result<Scene, Problem> {
+        let scene = Scene::parse(&self.text()?, set)?;
+        let estimate = estimated_particles(&scene);
+        if estimate > MAX_PARTICLES {
+            return Err(Problem::field(
+                "scene.packing.radius_mm",
+                format!(
+                    "about {estimate:.0} particles at R = {} mm; this server takes at most {MAX_PARTICLES:.0}",
+                    scene.packing.radius_mm
+                ),
+            ));
+        }
+        Ok(scene)
+    }
+}
+
+/// Particles of a triangular packing filling the specimen's outline: area / (2√3 R²).
+fn estimated_particles(scene: &Scene) -> f64 {
+    use fracfit_specimen::scene::SpecimenSpec;
+    let area_mm2 = match &scene.specimen {
+        SpecimenSpec::Dct(g) => std::f64::consts::PI * g.diameter_mm * g.diameter_mm / 4.0,
+        SpecimenSpec::Seb(g) => g.length_mm * g.depth_mm,
+    };
+    let r = scene.packing.radius_mm;
+    area_mm2 / (2.0 * 3f64.sqrt() * r * r)
+}
+
+/// A calibration request (`POST /v1/calibrations`).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationRequest {
+    /// The measured curve.
+    pub experiment_id: i64,
+    /// The scene: an object, or an example's name.
+    pub scene: SceneRef,
+    /// Scene overrides (`dotted.path=value`).
+    #[serde(default)]
+    pub set: Vec<String>,
+    /// Parameters to fit.
+    #[serde(default = "default_fit")]
+    pub fit: Vec<String>,
+    /// `lm` or `nelder-mead`.
+    #[serde(default = "default_solver")]
+    pub solver: String,
+    /// Most forward runs.
+    #[serde(default = "default_max_evals")]
+    pub max_evals: usize,
+    /// Starts.
+    #[serde(default = "default_starts")]
+    pub starts: usize,
+    /// Seed of the start design.
+    #[serde(default)]
+    pub seed: u64,
+    /// Wall-time budget (s).
+    #[serde(default)]
+    pub time_budget_s: Option<f64>,
+    /// Compared points.
+    #[serde(default = "default_points")]
+    pub points: usize,
+    /// Peak-force residual weight.
+    #[serde(default)]
+    pub peak_weight: f64,
+    /// Gf residual weight.
+    #[serde(default)]
+    pub gf_weight: f64,
+    /// Bounds and initial guesses by parameter key.
+    #[serde(default)]
+    pub bounds: BTreeMap<String, ParamOverride>,
+}
+
+fn default_fit() -> Vec<String> {
+    vec!["strength".into(), "fracture_energy".into()]
+}
+fn default_solver() -> String {
+    "lm".into()
+}
+fn default_max_evals() -> usize {
+    150
+}
+fn default_starts() -> usize {
+    1
+}
+fn default_points() -> usize {
+    100
+}
+
+/// What a validated calibration request turns into.
+#[derive(Debug, Clone)]
+pub struct CalibrationPlan {
+    /// The scene (initial guess).
+    pub scene: Scene,
+    /// The parameter space.
+    pub space: Space,
+    /// Solver configuration.
+    pub config: SolverConfig,
+}
+
+impl CalibrationRequest {
+    /// Validates everything but the experiment's existence.
+    pub fn plan(&self) -> Result<CalibrationPlan, Problem> {
+        let scene = self.scene.resolve(&self.set)?;
+        let params = Param::parse_list(&self.fit.join(","))?;
+        let space = Space::new(&scene, &params, &self.bounds)?;
+        let config = FitOptions {
+            solver: &self.solver,
+            max_evals: self.max_evals,
+            starts: self.starts,
+            seed: self.seed,
+            time_budget_s: self.time_budget_s,
+            points: self.points,
+            peak_weight: self.peak_weight,
+            gf_weight: self.gf_weight,
+        }
+        .config()?;
+        Ok(CalibrationPlan {
+            scene,
+            space,
+            config,
+        })
+    }
+}
+
+/// A simulation request (`POST /v1/simulations`).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SimulationRequest {
+    /// The scene: an object, or an example's name.
+    pub scene: SceneRef,
+    /// Scene overrides.
+    #[serde(default)]
+    pub set: Vec<String>,
+}

@@ -1,0 +1,251 @@
+//! The worker pool: N OS threads do the CPU work off the tokio runtime, so the API stays
+//! responsive while every worker is busy. Each claims a job from the store, runs the real
+//! calibration or simulation, and records progress, the result or the error.
+
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Condvar, Mutex};
+use std::time::Duration;
+
+use fracfit_calib::{
+    Calibrator, Control, MeasuredCurve, Progress, ProgressSink, SceneForward, Stop,
+};
+use fracfit_specimen::simulate::{StepProgress, simulate};
+use fracfit_store::{Finish, Job, JobKind, ProgressEvent, Store};
+use tokio::runtime::Handle;
+
+use crate::specs::{CalibrationRequest, SimulationRequest};
+
+/// Shared between the API and the workers.
+#[derive(Debug, Default)]
+pub struct Pool {
+    /// Cancel flags of the jobs running in this process.
+    running: Mutex<HashMap<i64, Arc<AtomicBool>>>,
+    /// Set when the server is shutting down.
+    pub shutdown: AtomicBool,
+    /// Workers busy now.
+    pub busy: AtomicUsize,
+    /// Workers started.
+    pub size: AtomicUsize,
+    kick: (Mutex<u64>, Condvar),
+}
+
+impl Pool {
+    /// Wakes an idle worker (a job was queued).
+    pub fn kick(&self) {
+        if let Ok(mut n) = self.kick.0.lock() {
+            *n += 1;
+            self.kick.1.notify_all();
+        }
+    }
+
+    fn wait(&self) {
+        if let Ok(n) = self.kick.0.lock() {
+            let _ = self.kick.1.wait_timeout(n, Duration::from_millis(500));
+        }
+    }
+
+    /// Stops a job running here at its next evaluation.
+    pub fn cancel(&self, id: i64) {
+        if let Ok(map) = self.running.lock()
+            && let Some(flag) = map.get(&id)
+        {
+            flag.store(true, Ordering::Relaxed);
+        }
+    }
+
+    /// Asks every running job to stop (shutdown: they are re-queued).
+    pub fn stop_all(&self) {
+        self.shutdown.store(true, Ordering::Relaxed);
+        if let Ok(map) = self.running.lock() {
+            for flag in map.values() {
+                flag.store(true, Ordering::Relaxed);
+            }
+        }
+        self.kick();
+    }
+
+    fn register(&self, id: i64, flag: Arc<AtomicBool>) {
+        if let Ok(mut map) = self.running.lock() {
+            map.insert(id, flag);
+        }
+    }
+
+    fn unregister(&self, id: i64) {
+        if let Ok(mut map) = self.running.lock() {
+            map.remove(&id);
+        }
+    }
+}
+
+/// Starts `n` worker threads; they stop after `pool.stop_all()` once their job is done.
+pub fn start(
+    n: usize,
+    store: Store,
+    pool: Arc<Pool>,
+    handle: Handle,
+) -> Vec<std::thread::JoinHandle<()>> {
+    pool.size.store(n, Ordering::Relaxed);
+    (0..n)
+        .map(|k| {
+            let (store, pool, handle) = (store.clone(), Arc::clone(&pool), handle.clone());
+            std::thread::Builder::new()
+                .name(format!("fracfit-worker-{k}"))
+                .spawn(move || work(&store, &pool, &handle))
+                .unwrap_or_else(|e| panic!("cannot start a worker thread: {e}"))
+        })
+        .collect()
+}
+
+fn work(store: &Store, pool: &Pool, handle: &Handle) {
+    while !pool.shutdown.load(Ordering::Relaxed) {
+        match handle.block_on(store.claim()) {
+            Ok(Some(job)) => {
+                pool.busy.fetch_add(1, Ordering::Relaxed);
+                run(store, pool, handle, &job);
+                pool.busy.fetch_sub(1, Ordering::Relaxed);
+            }
+            Ok(None) => pool.wait(),
+            Err(e) => {
+                tracing::error!(error = %e, "claiming a job failed");
+                pool.wait();
+            }
+        }
+    }
+}
+
+/// How a job body ended.
+enum Outcome {
+    Done(serde_json::Value),
+    Failed(String),
+    Stopped(Option<serde_json::Value>),
+}
+
+fn run(store: &Store, pool: &Pool, handle: &Handle, job: &Job) {
+    let span = tracing::info_span!("job", id = job.id, kind = job.kind.as_str());
+    let _enter = span.enter();
+    tracing::info!("started");
+    let cancel = Arc::new(AtomicBool::new(false));
+    pool.register(job.id, Arc::clone(&cancel));
+    let outcome = match job.kind {
+        JobKind::Calibration => calibration(store, handle, job, &cancel),
+        JobKind::Simulation => simulation(store, handle, job),
+    };
+    pool.unregister(job.id);
+    let user_cancel = handle
+        .block_on(store.cancel_requested(job.id))
+        .unwrap_or(false);
+    let end = match &outcome {
+        Outcome::Done(r) => Finish::Succeeded(r),
+        Outcome::Failed(e) => Finish::Failed(e),
+        Outcome::Stopped(_) if pool.shutdown.load(Ordering::Relaxed) && !user_cancel => {
+            tracing::info!("re-queued at shutdown");
+            if let Err(e) = handle.block_on(store.requeue(job.id)) {
+                tracing::error!(error = %e, "re-queueing failed");
+            }
+            return;
+        }
+        Outcome::Stopped(r) => Finish::Cancelled(r.as_ref()),
+    };
+    if let Err(e) = handle.block_on(store.finish(job.id, end)) {
+        tracing::error!(error = %e, "storing the outcome failed");
+    }
+    tracing::info!(state = ?std::mem::discriminant(&end), "ended");
+}
+
+fn calibration(store: &Store, handle: &Handle, job: &Job, cancel: &Arc<AtomicBool>) -> Outcome {
+    let request: CalibrationRequest = match serde_json::from_value(job.spec.clone()) {
+        Ok(r) => r,
+        Err(e) => return Outcome::Failed(format!("stored request does not parse: {e}")),
+    };
+    let plan = match request.plan() {
+        Ok(p) => p,
+        Err(p) => return Outcome::Failed(p.detail),
+    };
+    let curve: MeasuredCurve = match handle.block_on(store.experiment(request.experiment_id)) {
+        Ok(Some(e)) => match serde_json::from_value(e.curve) {
+            Ok(c) => c,
+            Err(e) => return Outcome::Failed(format!("stored curve does not parse: {e}")),
+        },
+        Ok(None) => {
+            return Outcome::Failed(format!("experiment {} is gone", request.experiment_id));
+        }
+        Err(e) => return Outcome::Failed(e.to_string()),
+    };
+    let forward = SceneForward::new(&plan.scene, curve.summary().final_cmod_mm);
+    let mut control = Control::new(
+        plan.config.max_evaluations,
+        plan.config.time_budget_s.map(Duration::from_secs_f64),
+    );
+    control.cancel = Arc::clone(cancel);
+    let (store2, handle2, id, flag) = (store.clone(), handle.clone(), job.id, Arc::clone(cancel));
+    let sink: ProgressSink = Arc::new(move |p: &Progress| {
+        let event = ProgressEvent {
+            store_event: true,
+            iteration: Some(p.iteration as i64),
+            evaluations: Some(p.evaluations as i64),
+            best_cost: p.best_cost.is_finite().then_some(p.best_cost),
+            payload: serde_json::to_value(p).unwrap_or_default(),
+        };
+        match handle2.block_on(store2.progress(id, &event)) {
+            Ok(true) => flag.store(true, Ordering::Relaxed),
+            Ok(false) => {}
+            Err(e) => tracing::warn!(error = %e, "progress not stored"),
+        }
+    });
+    let calibrator = Calibrator {
+        forward: &forward,
+        space: plan.space,
+        measured: &curve,
+        config: plan.config,
+    };
+    match calibrator.run(&control, sink) {
+        Ok(result) => {
+            let value = serde_json::to_value(&result).unwrap_or_default();
+            if result.termination == Stop::Cancelled.to_string() {
+                Outcome::Stopped(Some(value))
+            } else {
+                Outcome::Done(value)
+            }
+        }
+        Err(fracfit_calib::CalibError::Stopped(Stop::Cancelled)) => Outcome::Stopped(None),
+        Err(e) => Outcome::Failed(e.to_string()),
+    }
+}
+
+fn simulation(store: &Store, handle: &Handle, job: &Job) -> Outcome {
+    let request: SimulationRequest = match serde_json::from_value(job.spec.clone()) {
+        Ok(r) => r,
+        Err(e) => return Outcome::Failed(format!("stored request does not parse: {e}")),
+    };
+    let scene = match request.scene.resolve(&request.set) {
+        Ok(s) => s,
+        Err(p) => return Outcome::Failed(p.detail),
+    };
+    let mut last = std::time::Instant::now();
+    let mut progress = |p: &StepProgress| {
+        if last.elapsed() < Duration::from_secs(1) {
+            return;
+        }
+        last = std::time::Instant::now();
+        let event = ProgressEvent {
+            store_event: false,
+            iteration: Some(p.step as i64),
+            evaluations: None,
+            best_cost: None,
+            payload: serde_json::json!({
+                "step": p.step,
+                "fraction": p.fraction,
+                "cmod_mm": 1e3 * p.record.cmod_m,
+                "force_n": p.record.force_n,
+            }),
+        };
+        if let Err(e) = handle.block_on(store.progress(job.id, &event)) {
+            tracing::warn!(error = %e, "progress not stored");
+        }
+    };
+    match simulate(&scene, &mut progress) {
+        Ok(sim) => Outcome::Done(serde_json::to_value(&sim.summary).unwrap_or_default()),
+        Err(e) => Outcome::Failed(e.to_string()),
+    }
+}
