@@ -16,12 +16,32 @@ pub trait Forward: Send + Sync {
     fn curve(&self, space: &Space, u: &[f64]) -> Result<Vec<[f64; 2]>, String>;
 }
 
+/// What the last forward run was: the model's size and the solver level.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RunInfo {
+    /// `dct` or `seb`.
+    pub specimen: String,
+    /// Solver level used.
+    pub solver: String,
+    /// Particles.
+    pub particles: usize,
+    /// Bonds.
+    pub bonds: usize,
+    /// Cohesive bonds.
+    pub cohesive_bonds: usize,
+    /// Packing radius (mm).
+    pub radius_mm: f64,
+    /// `ligament` or `everywhere`.
+    pub fracture_region: String,
+}
+
 /// A scene run through the quasi-static solver, reusing condensed operators between runs.
 #[derive(Debug)]
 pub struct SceneForward {
     /// The scene with the run's stop set at the measured final CMOD.
     pub scene: Scene,
     cache: Mutex<CondensationCache>,
+    last: Mutex<Option<RunInfo>>,
 }
 
 impl SceneForward {
@@ -39,7 +59,13 @@ impl SceneForward {
         Self {
             scene,
             cache: Mutex::new(CondensationCache::default()),
+            last: Mutex::new(None),
         }
+    }
+
+    /// The last successful run's model and solver.
+    pub fn last_run(&self) -> Option<RunInfo> {
+        self.last.lock().ok().and_then(|l| l.clone())
     }
 
     /// Condensed-operator lookups answered from the cache, and those that condensed.
@@ -60,6 +86,18 @@ impl Forward for SceneForward {
             .lock()
             .map_err(|_| "the condensation cache was poisoned by a panicked run".to_string())?;
         let sim = simulate_cached(&scene, &mut cache, &mut |_| {}).map_err(|e| e.to_string())?;
-        Ok(sim.summary.curve)
+        let s = sim.summary;
+        if let Ok(mut last) = self.last.lock() {
+            *last = Some(RunInfo {
+                specimen: s.specimen,
+                solver: s.solver,
+                particles: s.particles,
+                bonds: s.bonds,
+                cohesive_bonds: s.cohesive_bonds,
+                radius_mm: s.radius_mm,
+                fracture_region: s.fracture_region,
+            });
+        }
+        Ok(s.curve)
     }
 }

@@ -201,7 +201,13 @@ fn calibration(store: &Store, handle: &Handle, job: &Job, cancel: &Arc<AtomicBoo
     };
     match calibrator.run(&control, sink) {
         Ok(result) => {
-            let value = serde_json::to_value(&result).unwrap_or_default();
+            let mut value = serde_json::to_value(&result).unwrap_or_default();
+            if let (Some(obj), Some(info)) = (value.as_object_mut(), forward.last_run()) {
+                obj.insert(
+                    "scene_summary".into(),
+                    serde_json::to_value(info).unwrap_or_default(),
+                );
+            }
             if result.termination == Stop::Cancelled.to_string() {
                 Outcome::Stopped(Some(value))
             } else {

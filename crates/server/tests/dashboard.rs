@@ -1,0 +1,298 @@
+//! The dashboard in a real headless Chromium (Debian's `chromium` and `chromium-driver`, which
+//! `.ci/run` installs), against the real server on a bound port and a temporary database:
+//! upload through the page (a bad file first, whose field error must show next to the form),
+//! calibrate, watch it succeed, check the fitted parameters and the two overlaid curves, cancel
+//! a queued job from its page, and no console errors throughout. Screenshots go to
+//! `target/dashboard/`.
+
+use std::net::TcpListener;
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use axum::http::Method;
+use fantoccini::{Client, ClientBuilder, Locator};
+use fracfit_server::{Service, router};
+use serde_json::{Value, json};
+
+fn free_port() -> u16 {
+    TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .expect("a free port")
+}
+
+fn artifacts() -> PathBuf {
+    let dir = PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../target/dashboard"
+    ));
+    std::fs::create_dir_all(&dir).expect("artifact dir");
+    dir
+}
+
+struct Driver(Child);
+
+impl Drop for Driver {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn chromedriver(port: u16) -> Driver {
+    let child = Command::new("chromedriver")
+        .arg(format!("--port={port}"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap_or_else(|e| {
+            panic!(
+                "chromedriver: {e}; install Debian's chromium and chromium-driver (.ci/run does)"
+            )
+        });
+    let start = Instant::now();
+    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "chromedriver did not start"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    Driver(child)
+}
+
+/// ChromeDriver's browser log (`POST /session/{id}/se/log`), which fantoccini does not wrap.
+#[derive(Debug)]
+struct BrowserLog;
+
+impl fantoccini::wd::WebDriverCompatibleCommand for BrowserLog {
+    fn endpoint(
+        &self,
+        base: &url::Url,
+        session: Option<&str>,
+    ) -> Result<url::Url, url::ParseError> {
+        base.join(&format!("session/{}/se/log", session.unwrap_or_default()))
+    }
+
+    fn method_and_body(&self, _: &url::Url) -> (Method, Option<String>) {
+        (Method::POST, Some(json!({"type": "browser"}).to_string()))
+    }
+}
+
+async fn severe_console_entries(c: &Client) -> Vec<Value> {
+    let log = c.issue_cmd(BrowserLog).await.expect("browser log");
+    log.as_array()
+        .map(|entries| {
+            entries
+                .iter()
+                .filter(|e| e["level"] == "SEVERE")
+                .cloned()
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+async fn text_of(c: &Client, css: &str) -> String {
+    match c.find(Locator::Css(css)).await {
+        Ok(e) => e.text().await.unwrap_or_default(),
+        Err(_) => String::new(),
+    }
+}
+
+/// Waits until the element's text satisfies `ok` (or 120 s).
+async fn wait_text(c: &Client, css: &str, ok: impl Fn(&str) -> bool) -> String {
+    let start = Instant::now();
+    loop {
+        let t = text_of(c, css).await;
+        if ok(&t) {
+            return t;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "{css} never matched; last '{t}'"
+        );
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+}
+
+/// Clicks the element with this id.
+async fn click(c: &Client, id: &str) {
+    c.find(Locator::Id(id))
+        .await
+        .unwrap_or_else(|e| panic!("#{id}: {e}"))
+        .click()
+        .await
+        .unwrap_or_else(|e| panic!("click #{id}: {e}"));
+}
+
+/// Opens a page of the dashboard (a hash route).
+async fn open(c: &Client, url: &str) {
+    c.goto(url).await.unwrap_or_else(|e| panic!("{url}: {e}"));
+}
+
+async fn screenshot(c: &Client, name: &str) {
+    let png = c.screenshot().await.expect("screenshot");
+    std::fs::write(artifacts().join(name), png).expect("write screenshot");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn dashboard_uploads_calibrates_plots_and_cancels_in_a_real_browser() {
+    // The server, one worker, on a bound port.
+    let dir = std::env::temp_dir().join(format!("fracfit-dashboard-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let service = Service::start(&dir.join("fracfit.db"), 1)
+        .await
+        .expect("service");
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
+        .await
+        .expect("bind");
+    let base = format!("http://{}", listener.local_addr().expect("addr"));
+    let app = router(service.state.clone());
+    tokio::spawn(async move { axum::serve(listener, app).await });
+
+    let port = free_port();
+    let _driver = chromedriver(port);
+    let mut caps = serde_json::Map::new();
+    caps.insert(
+        "goog:chromeOptions".into(),
+        json!({
+            "binary": "/usr/bin/chromium",
+            "args": ["--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1300,1100"],
+        }),
+    );
+    caps.insert("goog:loggingPrefs".into(), json!({"browser": "ALL"}));
+    let c = ClientBuilder::new(hyper_util::client::legacy::connect::HttpConnector::new())
+        .capabilities(caps)
+        .connect(&format!("http://127.0.0.1:{port}"))
+        .await
+        .expect("a WebDriver session");
+
+    // A bad file: the server's field error shows next to the form.
+    let bad = dir.join("bad.csv");
+    let mut text = String::from("CMOD (mm),Force (kN)\n");
+    for i in 0..30 {
+        text.push_str(&format!(
+            "{},{}\n",
+            i as f64 * 0.01,
+            if i == 7 {
+                "NaN".into()
+            } else {
+                format!("{}", i as f64 * 0.1)
+            }
+        ));
+    }
+    std::fs::write(&bad, text).expect("bad file");
+    open(&c, &format!("{base}/#/upload")).await;
+    let file = c
+        .wait()
+        .for_element(Locator::Id("file"))
+        .await
+        .expect("file input");
+    file.send_keys(&bad.display().to_string())
+        .await
+        .expect("choose file");
+    click(&c, "upload-button").await;
+    let err = wait_text(&c, "#upload-errors li", |t| !t.is_empty()).await;
+    assert!(
+        err.contains("Force (kN)") && err.contains("line 9"),
+        "field error shown: {err}"
+    );
+
+    // The real curve, then a calibration from the page.
+    let good = PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/dct_synthetic_lab.tsv"
+    ));
+    let file = c.find(Locator::Id("file")).await.expect("file input");
+    file.clear().await.ok();
+    file.send_keys(&good.canonicalize().expect("path").display().to_string())
+        .await
+        .expect("choose file");
+    click(&c, "upload-button").await;
+    let stored = wait_text(&c, "#experiment-stored", |t| t.contains("stored")).await;
+    assert!(
+        stored.contains("498 points") && stored.contains("kN"),
+        "{stored}"
+    );
+    c.find(Locator::Id("overrides"))
+        .await
+        .expect("overrides")
+        .send_keys("packing.radius_mm=1.5")
+        .await
+        .expect("type");
+    click(&c, "calibrate-button").await;
+    wait_text(&c, "#job-state", |t| t == "succeeded").await;
+    wait_text(&c, "#params tr[data-param=strength_mpa]", |t| {
+        t.contains('±') && t.contains("MPa")
+    })
+    .await;
+    let gf = text_of(&c, "#params tr[data-param=fracture_energy_j_m2]").await;
+    assert!(gf.contains("J/m²") && gf.contains('±'), "{gf}");
+    let series = c
+        .find_all(Locator::Css("#curve-plot polyline.series"))
+        .await
+        .expect("series");
+    assert_eq!(series.len(), 2, "measured and fitted curves overlaid");
+    let names: Vec<String> = futures_util::future::join_all(
+        series
+            .iter()
+            .map(|s| async move { s.attr("data-name").await.ok().flatten().unwrap_or_default() }),
+    )
+    .await;
+    assert_eq!(names, ["measured", "fitted"]);
+    let scene = text_of(&c, "#scene").await;
+    assert!(
+        scene.contains("particles") && scene.contains("quasi-static reduced"),
+        "{scene}"
+    );
+    screenshot(&c, "job-succeeded.png").await;
+
+    // Two long jobs through the API from the page; the second waits in the queue.
+    let submit = r#"
+        const body = JSON.stringify({experiment_id: 1, scene: "dct_homogeneous",
+            set: ["packing.radius_mm=1.0"], solver: "nelder-mead", max_evals: 3000});
+        const post = () => fetch("/v1/calibrations", {method: "POST",
+            headers: {"content-type": "application/json"}, body}).then(r => r.json());
+        return post().then(a => post().then(b => [a.id, b.id]));
+    "#;
+    let ids = c.execute(submit, vec![]).await.expect("submit jobs");
+    let (long, queued) = (ids[0].as_i64().expect("id"), ids[1].as_i64().expect("id"));
+    open(&c, &format!("{base}/#/jobs/calibration/{queued}")).await;
+    wait_text(&c, "#job-state", |t| t == "queued").await;
+    click(&c, "cancel").await;
+    wait_text(&c, "#job-state", |t| t == "cancelled").await;
+    open(&c, &format!("{base}/#/")).await;
+    wait_text(&c, "#tab-cancelled", |t| t.contains("(1)")).await;
+    let row = wait_text(&c, &format!("tr[data-job='{long}']"), |t| {
+        t.contains("running")
+    })
+    .await;
+    assert!(row.contains("calibration"), "{row}");
+    screenshot(&c, "jobs.png").await;
+    open(&c, &format!("{base}/#/jobs/calibration/{long}")).await;
+    c.wait()
+        .for_element(Locator::Id("cancel"))
+        .await
+        .expect("cancel");
+    wait_text(&c, "#job-state", |t| t == "running").await;
+    click(&c, "cancel").await;
+    wait_text(&c, "#job-state", |t| t == "cancelled").await;
+
+    // No JavaScript error or console error; the one failed request Chrome logs is the bad
+    // upload's 422, which the page showed as a field error.
+    let severe = severe_console_entries(&c).await;
+    let (network, script): (Vec<&Value>, Vec<&Value>) =
+        severe.iter().partition(|e| e["source"] == "network");
+    assert!(script.is_empty(), "console errors: {script:?}");
+    assert!(
+        network.len() == 1
+            && network[0]["message"]
+                .as_str()
+                .is_some_and(|m| m.contains("422")),
+        "unexpected failed requests: {network:?}"
+    );
+    c.close().await.expect("close session");
+    service.stop().await;
+}
