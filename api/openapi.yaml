@@ -6,9 +6,12 @@ info:
     Calibrates bonded-particle fracture models of asphalt concrete against lab force–CMOD
     curves. Units are in the field names (cmod_mm, force_n, strength_mpa, fracture_energy_j_m2,
     youngs_modulus_gpa); times are RFC 3339 UTC. Errors are RFC 9457 problem+json with
-    field-level detail. Once an API token exists, writes need `Authorization: Bearer TOKEN`.
+    field-level detail. Writes need `Authorization: Bearer TOKEN` (`fracfit token create`);
+    reads are open unless the server runs with --private-reads.
 servers:
   - url: http://localhost:8080
+security:
+  - bearer: []
 paths:
   /v1/experiments:
     post:
@@ -32,7 +35,9 @@ paths:
       responses:
         '201': { description: Stored, headers: { Location: { schema: { type: string } } }, content: { application/json: { schema: { $ref: '#/components/schemas/Experiment' } } } }
         '200': { description: Already stored (same content hash), content: { application/json: { schema: { $ref: '#/components/schemas/Experiment' } } } }
+        '401': { $ref: '#/components/responses/Problem' }
         '413': { $ref: '#/components/responses/Problem' }
+        '415': { $ref: '#/components/responses/Problem' }
         '422': { $ref: '#/components/responses/Problem' }
     get:
       summary: List experiments, newest first
@@ -60,6 +65,8 @@ paths:
         '202': { description: Queued, headers: { Location: { schema: { type: string } } }, content: { application/json: { schema: { $ref: '#/components/schemas/Job' } } } }
         '401': { $ref: '#/components/responses/Problem' }
         '409': { $ref: '#/components/responses/Problem' }
+        '413': { $ref: '#/components/responses/Problem' }
+        '415': { $ref: '#/components/responses/Problem' }
         '422': { $ref: '#/components/responses/Problem' }
         '503': { $ref: '#/components/responses/Problem' }
   /v1/calibrations/{id}:
@@ -92,6 +99,9 @@ paths:
         content: { application/json: { schema: { $ref: '#/components/schemas/SimulationRequest' } } }
       responses:
         '202': { description: Queued, headers: { Location: { schema: { type: string } } }, content: { application/json: { schema: { $ref: '#/components/schemas/Job' } } } }
+        '401': { $ref: '#/components/responses/Problem' }
+        '413': { $ref: '#/components/responses/Problem' }
+        '415': { $ref: '#/components/responses/Problem' }
         '422': { $ref: '#/components/responses/Problem' }
         '503': { $ref: '#/components/responses/Problem' }
   /v1/simulations/{id}:
@@ -141,6 +151,8 @@ paths:
       responses:
         '200': { description: The page, content: { text/html: { schema: { type: string } } } }
 components:
+  securitySchemes:
+    bearer: { type: http, scheme: bearer, description: "A token from `fracfit token create --name NAME`; required for writes, and for reads with --private-reads" }
   parameters:
     Id: { name: id, in: path, required: true, schema: { type: integer } }
     PageSize: { name: page_size, in: query, schema: { type: integer, minimum: 1, maximum: 200, default: 20 } }

@@ -24,6 +24,7 @@ CREATE TABLE jobs (
     kind             TEXT    NOT NULL CHECK (kind IN ('calibration', 'simulation')),
     state            TEXT    NOT NULL CHECK (state IN ('queued', 'running', 'succeeded', 'failed', 'cancelled')),
     attempts         INTEGER NOT NULL DEFAULT 0,   -- runs interrupted by a dead process
+    claims           INTEGER NOT NULL DEFAULT 0,   -- times a worker claimed it
     max_attempts     INTEGER NOT NULL DEFAULT 3,
     created_at_ms    INTEGER NOT NULL,
     started_at_ms    INTEGER,

@@ -54,7 +54,7 @@ enum Command {
     /// Jobs live in the SQLite file; a job left running by a stopped server is queued again at
     /// the next start. SIGTERM or Ctrl-C stops gracefully: running jobs go back to the queue.
     Serve(serve::ServeArgs),
-    /// API tokens: `fracfit token add NAME` prints a new token; once one exists, writes need it.
+    /// API tokens: `fracfit token create --name NAME` prints a new token; writes need one.
     #[command(subcommand)]
     Token(TokenCommand),
 }
@@ -62,7 +62,7 @@ enum Command {
 #[derive(Debug, Subcommand)]
 enum TokenCommand {
     /// Create a token (printed once; only its hash is stored).
-    Add(serve::TokenArgs),
+    Create(serve::TokenArgs),
 }
 
 fn main() -> ExitCode {
@@ -73,7 +73,7 @@ fn main() -> ExitCode {
         Command::Bench(args) => bench::run(&args),
         Command::Calibrate(args) => calibrate::run(&args),
         Command::Serve(args) => serve::run(&args),
-        Command::Token(TokenCommand::Add(args)) => serve::add_token(&args),
+        Command::Token(TokenCommand::Create(args)) => serve::add_token(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

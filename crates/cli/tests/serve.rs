@@ -1,5 +1,6 @@
-//! `fracfit serve` as a real process over a real socket: a job in flight survives `kill -9`
-//! and a restart; SIGTERM puts a running job back in the queue.
+//! `fracfit serve` as a real process over a real socket: an end-to-end calibration followed
+//! over SSE matches `fracfit calibrate`; jobs in flight survive `kill -9` and a restart, with
+//! the history intact; SIGTERM puts a running job back in the queue.
 
 use std::io::{Read, Write};
 use std::net::{TcpListener, TcpStream};
@@ -27,11 +28,40 @@ struct Server {
     child: Child,
 }
 
+/// Runs the binary to the end; panics with its stderr if it fails.
+fn fracfit(args: &[&std::ffi::OsStr]) -> std::process::Output {
+    let out = Command::new(env!("CARGO_BIN_EXE_fracfit"))
+        .args(args)
+        .output()
+        .expect("run fracfit");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// Creates an API token with `fracfit token create` and returns it.
+fn token(db: &Path) -> String {
+    let out = fracfit(&[
+        "token".as_ref(),
+        "create".as_ref(),
+        "--name".as_ref(),
+        "tests".as_ref(),
+        "--db".as_ref(),
+        db.as_os_str(),
+    ]);
+    let t = String::from_utf8_lossy(&out.stdout).trim().to_string();
+    assert_eq!(t.len(), 48, "token '{t}'");
+    t
+}
+
 fn start(db: &Path, port: u16) -> Server {
     let child = Command::new(env!("CARGO_BIN_EXE_fracfit"))
-        .args(["serve", "--workers", "1", "--listen"])
+        .args(["serve", "--workers", "1", "--addr"])
         .arg(format!("127.0.0.1:{port}"))
-        .arg("--database")
+        .arg("--db")
         .arg(db)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -39,7 +69,7 @@ fn start(db: &Path, port: u16) -> Server {
         .expect("start fracfit serve");
     let server = Server { child };
     let start = Instant::now();
-    while http(port, "GET", "/healthz", "", "").is_err() {
+    while http(port, "GET", "/healthz", "", "", "").is_err() {
         assert!(
             start.elapsed() < Duration::from_secs(30),
             "the server did not come up"
@@ -54,18 +84,11 @@ fn http(
     port: u16,
     method: &str,
     path: &str,
+    token: &str,
     content_type: &str,
     body: &str,
 ) -> std::io::Result<(u16, Value)> {
-    let mut s = TcpStream::connect(("127.0.0.1", port))?;
-    s.set_read_timeout(Some(Duration::from_secs(30)))?;
-    write!(
-        s,
-        "{method} {path} HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\nContent-Type: {content_type}\r\nContent-Length: {}\r\n\r\n{body}",
-        body.len()
-    )?;
-    let mut text = String::new();
-    s.read_to_string(&mut text)?;
+    let text = http_text(port, method, path, token, content_type, body)?;
     let status = text
         .split_whitespace()
         .nth(1)
@@ -75,8 +98,30 @@ fn http(
     Ok((status, serde_json::from_str(body).unwrap_or(Value::Null)))
 }
 
+/// The whole response as text (for the event stream, read until the server closes it).
+fn http_text(
+    port: u16,
+    method: &str,
+    path: &str,
+    token: &str,
+    content_type: &str,
+    body: &str,
+) -> std::io::Result<String> {
+    let mut s = TcpStream::connect(("127.0.0.1", port))?;
+    s.set_read_timeout(Some(Duration::from_secs(120)))?;
+    write!(
+        s,
+        "{method} {path} HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\nAuthorization: Bearer {token}\r\n\
+         Content-Type: {content_type}\r\nContent-Length: {}\r\n\r\n{body}",
+        body.len()
+    )?;
+    let mut text = String::new();
+    s.read_to_string(&mut text)?;
+    Ok(text)
+}
+
 fn job(port: u16, id: i64) -> Value {
-    http(port, "GET", &format!("/v1/calibrations/{id}"), "", "")
+    http(port, "GET", &format!("/v1/calibrations/{id}"), "", "", "")
         .expect("GET job")
         .1
 }
@@ -96,23 +141,33 @@ fn wait(port: u16, id: i64, what: &str, done: impl Fn(&Value) -> bool) -> Value 
     }
 }
 
-/// Uploads the bundled synthetic curve and submits a calibration of a few seconds.
-fn submit(port: u16) -> i64 {
-    let csv = std::fs::read_to_string(concat!(
+fn synthetic_csv() -> String {
+    std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../../examples/dct_synthetic_lab.tsv"
     ))
-    .expect("example curve");
-    let (status, e) = http(port, "POST", "/v1/experiments", "text/csv", &csv).expect("upload");
+    .expect("example curve")
+}
+
+/// Uploads the bundled synthetic curve and submits a calibration; returns the job id.
+fn submit(port: u16, token: &str, request: &Value) -> i64 {
+    let (status, e) = http(
+        port,
+        "POST",
+        "/v1/experiments",
+        token,
+        "text/csv",
+        &synthetic_csv(),
+    )
+    .expect("upload");
     assert!(status == 201 || status == 200, "{status} {e}");
-    let body = serde_json::json!({
-        "experiment_id": e["id"], "scene": "dct_homogeneous", "set": ["packing.radius_mm=1.0"],
-        "solver": "nelder-mead", "max_evals": 60,
-    });
+    let mut body = request.clone();
+    body["experiment_id"] = e["id"].clone();
     let (status, j) = http(
         port,
         "POST",
         "/v1/calibrations",
+        token,
         "application/json",
         &body.to_string(),
     )
@@ -121,39 +176,137 @@ fn submit(port: u16) -> i64 {
     j["id"].as_i64().expect("job id")
 }
 
+/// A calibration of a few seconds (Nelder–Mead at R = 1.0 mm).
+fn long_request() -> Value {
+    serde_json::json!({
+        "scene": "dct_homogeneous", "set": ["packing.radius_mm=1.0"],
+        "solver": "nelder-mead", "max_evals": 60,
+    })
+}
+
+fn history(port: u16) -> Vec<i64> {
+    let (_, page) = http(port, "GET", "/v1/jobs?page_size=200", "", "", "").expect("history");
+    page["items"]
+        .as_array()
+        .map(|a| a.iter().filter_map(|j| j["id"].as_i64()).collect())
+        .unwrap_or_default()
+}
+
+fn ended(j: &Value) -> bool {
+    ["succeeded", "failed", "cancelled"].contains(&j["state"].as_str().unwrap_or(""))
+}
+
 fn evaluations(j: &Value) -> u64 {
     j["progress"]["evaluations"].as_u64().unwrap_or(0)
 }
 
 #[test]
-fn a_job_killed_mid_run_survives_and_finishes_after_a_restart() {
-    let db = temp_db("kill");
+fn an_end_to_end_calibration_over_sse_matches_fracfit_calibrate() {
+    let db = temp_db("e2e");
+    let token = token(&db);
     let port = free_port();
     let mut server = start(&db, port);
-    let id = submit(port);
-    wait(port, id, "a few forward runs", |j| {
+    let request = serde_json::json!({"scene": "dct_homogeneous", "set": ["packing.radius_mm=1.5"]});
+    let id = submit(port, &token, &request);
+    // Follow the event stream until the server closes it after the final event.
+    let stream = http_text(
+        port,
+        "GET",
+        &format!("/v1/calibrations/{id}/events"),
+        &token,
+        "",
+        "",
+    )
+    .expect("SSE");
+    assert!(stream.contains("text/event-stream"), "{stream}");
+    let progress = stream.matches("event: progress").count();
+    assert!(progress >= 2, "{stream}");
+    let end = stream.split("event: end").nth(1).expect("an end event");
+    assert!(end.contains("\"succeeded\""), "{end}");
+    let served = job(port, id)["result"].clone();
+    let _ = server.child.kill();
+    let _ = server.child.wait();
+    // The same calibration through the CLI.
+    let examples = concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples");
+    let (scene, data) = (
+        format!("{examples}/dct_homogeneous.json"),
+        format!("{examples}/dct_synthetic_lab.tsv"),
+    );
+    let out = fracfit(&[
+        "calibrate".as_ref(),
+        "--json".as_ref(),
+        "--quiet".as_ref(),
+        "--set".as_ref(),
+        "packing.radius_mm=1.5".as_ref(),
+        "--scene".as_ref(),
+        scene.as_ref(),
+        "--data".as_ref(),
+        data.as_ref(),
+    ]);
+    let cli: Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    for key in ["strength_mpa", "fracture_energy_j_m2"] {
+        let (a, b) = (&served["parameters"][key], &cli["parameters"][key]);
+        assert_eq!(a["value"], b["value"], "{key}: service {a} against CLI {b}");
+        assert_eq!(a["std_error"], b["std_error"], "{key}");
+    }
+    assert_eq!(served["evaluations"], cli["evaluations"]);
+    assert_eq!(served["curve_fit"], cli["curve_fit"]);
+}
+
+#[test]
+fn jobs_killed_mid_run_survive_a_restart_and_the_history_stays() {
+    let db = temp_db("kill");
+    let token = token(&db);
+    let port = free_port();
+    let mut server = start(&db, port);
+    let ids: Vec<i64> = (0..3)
+        .map(|_| submit(port, &token, &long_request()))
+        .collect();
+    wait(port, ids[0], "a few forward runs", |j| {
         j["state"] == "running" && evaluations(j) >= 4
     });
+    let before = history(port);
     server.child.kill().expect("kill -9");
     let _ = server.child.wait();
     let port = free_port();
     let mut server = start(&db, port);
-    let done = wait(port, id, "the job to end", |j| {
-        ["succeeded", "failed", "cancelled"].contains(&j["state"].as_str().unwrap_or(""))
-    });
-    assert_eq!(done["state"], "succeeded", "{done}");
-    assert_eq!(done["attempts"], 1, "{done}");
-    assert!(done["result"]["parameters"]["strength_mpa"]["value"].is_number());
+    assert_eq!(history(port), before, "the history survives the restart");
+    for &id in &ids {
+        let done = wait(port, id, "the job to end", ended);
+        assert_eq!(done["state"], "succeeded", "{done}");
+        assert!(done["result"]["parameters"]["strength_mpa"]["value"].is_number());
+    }
+    assert_eq!(
+        job(port, ids[0])["attempts"],
+        1,
+        "the interrupted job counts one attempt"
+    );
+    assert_eq!(job(port, ids[1])["attempts"], 0);
     let _ = server.child.kill();
     let _ = server.child.wait();
+    // Each job ran to success exactly once: claimed twice for the interrupted one, once else.
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .expect("runtime");
+    let claims: Vec<i64> = rt.block_on(async {
+        let store = fracfit_store::Store::open(&db).await.expect("store");
+        let mut out = Vec::new();
+        for &id in &ids {
+            out.push(store.job(id).await.expect("job").expect("exists").claims);
+        }
+        out
+    });
+    assert_eq!(claims, [2, 1, 1]);
 }
 
 #[test]
 fn sigterm_puts_a_running_job_back_in_the_queue() {
     let db = temp_db("term");
     let port = free_port();
+    let token = token(&db);
     let mut server = start(&db, port);
-    let id = submit(port);
+    let id = submit(port, &token, &long_request());
     wait(port, id, "a few forward runs", |j| {
         j["state"] == "running" && evaluations(j) >= 2
     });

@@ -22,12 +22,32 @@ use crate::problem::Problem;
 use crate::specs::{CalibrationRequest, SimulationRequest};
 use crate::worker::Pool;
 
-/// Most queued jobs before submissions are refused (503).
-pub const MAX_QUEUED: i64 = 1000;
-/// Largest upload (bytes).
-pub const MAX_BODY_BYTES: usize = 20 * 1024 * 1024;
-/// Most points in an uploaded curve.
-pub const MAX_POINTS: usize = 1_000_000;
+/// What the server accepts, set at start (flags and `FRACFIT_*` variables).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limits {
+    /// Largest request body (bytes).
+    pub max_body_bytes: usize,
+    /// Most points in an uploaded curve.
+    pub max_points: usize,
+    /// Most particles in a submitted scene (estimated from its area and radius).
+    pub max_particles: f64,
+    /// Most queued jobs before submissions are refused (503).
+    pub max_queued: i64,
+    /// Whether reads need no token.
+    pub public_reads: bool,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Self {
+            max_body_bytes: 20 * 1024 * 1024,
+            max_points: 1_000_000,
+            max_particles: 150_000.0,
+            max_queued: 1000,
+            public_reads: true,
+        }
+    }
+}
 
 /// Everything a handler needs.
 #[derive(Debug, Clone)]
@@ -36,7 +56,51 @@ pub struct AppState {
     pub store: Store,
     /// The worker pool.
     pub pool: Arc<Pool>,
+    /// Limits.
+    pub limits: Limits,
 }
+
+/// 415 unless the request's content type is one of `allowed` (parameters ignored).
+fn require_content_type(headers: &HeaderMap, allowed: &[&str]) -> Result<String, Problem> {
+    let given = headers
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or("")
+        .to_string();
+    let essence = given
+        .split(';')
+        .next()
+        .unwrap_or("")
+        .trim()
+        .to_ascii_lowercase();
+    if allowed.contains(&essence.as_str()) {
+        return Ok(given);
+    }
+    let mut p = Problem::new(
+        StatusCode::UNSUPPORTED_MEDIA_TYPE,
+        "unsupported-media-type",
+        format!(
+            "Content-Type '{given}' is not accepted here; use {}",
+            allowed.join(", ")
+        ),
+    );
+    p.errors.push(crate::problem::FieldError {
+        field: "Content-Type".into(),
+        line: None,
+        message: format!("expected one of {}", allowed.join(", ")),
+    });
+    Err(p)
+}
+
+/// Content types an upload may have.
+const UPLOAD_TYPES: [&str; 6] = [
+    "text/csv",
+    "text/plain",
+    "text/tab-separated-values",
+    "application/json",
+    "application/octet-stream",
+    "multipart/form-data",
+];
 
 /// An experiment as the API shows it.
 #[derive(Debug, Serialize)]
@@ -139,18 +203,14 @@ pub async fn upload_experiment(
     request: Request,
 ) -> Result<Response, Problem> {
     let Query(q) = query.map_err(|e| Problem::field("query", e.body_text()))?;
-    let content_type = request
-        .headers()
-        .get(header::CONTENT_TYPE)
-        .and_then(|v| v.to_str().ok())
-        .unwrap_or("text/csv")
-        .to_string();
+    let content_type = require_content_type(request.headers(), &UPLOAD_TYPES)?;
+    let limit = app.limits.max_body_bytes;
     let (bytes, file_name) = if content_type.starts_with("multipart/form-data") {
-        multipart_file(request).await?
+        multipart_file(request, limit).await?
     } else {
-        let body = axum::body::to_bytes(request.into_body(), MAX_BODY_BYTES)
+        let body = axum::body::to_bytes(request.into_body(), limit)
             .await
-            .map_err(|_| too_large())?;
+            .map_err(|_| too_large(limit))?;
         (body.to_vec(), None)
     };
     let text = String::from_utf8(bytes.clone())
@@ -170,10 +230,14 @@ pub async fn upload_experiment(
             .unwrap_or_default(),
     };
     let curve = MeasuredCurve::read(&text, &options)?;
-    if curve.cmod_mm.len() > MAX_POINTS {
+    if curve.cmod_mm.len() > app.limits.max_points {
         return Err(Problem::field(
             "body",
-            format!("more than {MAX_POINTS} points"),
+            format!(
+                "{} points; this server takes at most {}",
+                curve.cmod_mm.len(),
+                app.limits.max_points
+            ),
         ));
     }
     let summary = serde_json::json!({
@@ -207,15 +271,32 @@ pub async fn upload_experiment(
     Ok(r)
 }
 
-fn too_large() -> Problem {
+/// A JSON body, or the problem with it (413 past the limit).
+fn body_bytes(
+    body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
+    limit: usize,
+) -> Result<axum::body::Bytes, Problem> {
+    body.map_err(|e| {
+        if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
+            too_large(limit)
+        } else {
+            Problem::field("body", e.body_text())
+        }
+    })
+}
+
+fn too_large(limit: usize) -> Problem {
     Problem::new(
         StatusCode::PAYLOAD_TOO_LARGE,
         "too-large",
-        format!("the body exceeds {MAX_BODY_BYTES} bytes"),
+        format!("the body exceeds this server's limit of {limit} bytes"),
     )
 }
 
-async fn multipart_file(request: Request) -> Result<(Vec<u8>, Option<String>), Problem> {
+async fn multipart_file(
+    request: Request,
+    limit: usize,
+) -> Result<(Vec<u8>, Option<String>), Problem> {
     let mut form = Multipart::from_request(request, &())
         .await
         .map_err(|e| Problem::field("body", e.body_text()))?;
@@ -226,7 +307,7 @@ async fn multipart_file(request: Request) -> Result<(Vec<u8>, Option<String>), P
     {
         if field.name() == Some("file") {
             let name = field.file_name().map(str::to_string);
-            let bytes = field.bytes().await.map_err(|_| too_large())?;
+            let bytes = field.bytes().await.map_err(|_| too_large(limit))?;
             return Ok((bytes.to_vec(), name));
         }
     }
@@ -296,14 +377,14 @@ fn parse_id(text: &str) -> Result<i64, Problem> {
         .map_err(|_| Problem::field("id", format!("'{text}' is not a job or experiment id")))
 }
 
-async fn queue_has_room(store: &Store) -> Result<(), Problem> {
+async fn queue_has_room(store: &Store, max_queued: i64) -> Result<(), Problem> {
     let queued = store
         .counts()
         .await?
         .iter()
         .find(|(s, _)| *s == JobState::Queued)
         .map_or(0, |c| c.1);
-    if queued >= MAX_QUEUED {
+    if queued >= max_queued {
         return Err(Problem::new(
             StatusCode::SERVICE_UNAVAILABLE,
             "queue-full",
@@ -363,11 +444,12 @@ fn serde_path_to_error_free<T: serde::de::DeserializeOwned>(
 pub async fn submit_calibration(
     State(app): State<AppState>,
     headers: HeaderMap,
-    body: axum::body::Bytes,
+    body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
 ) -> Result<Response, Problem> {
+    require_content_type(&headers, &["application/json"])?;
+    let body = body_bytes(body, app.limits.max_body_bytes)?;
     let request: CalibrationRequest = json_body(&body)?;
-    let plan = request.plan()?;
-    drop(plan);
+    request.plan(app.limits.max_particles)?;
     if app.store.experiment(request.experiment_id).await?.is_none() {
         return Err(Problem::field(
             "experiment_id",
@@ -388,10 +470,14 @@ pub async fn submit_calibration(
 pub async fn submit_simulation(
     State(app): State<AppState>,
     headers: HeaderMap,
-    body: axum::body::Bytes,
+    body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
 ) -> Result<Response, Problem> {
+    require_content_type(&headers, &["application/json"])?;
+    let body = body_bytes(body, app.limits.max_body_bytes)?;
     let request: SimulationRequest = json_body(&body)?;
-    request.scene.resolve(&request.set)?;
+    request
+        .scene
+        .resolve(&request.set, app.limits.max_particles)?;
     submit(&app, &headers, JobKind::Simulation, None, &request).await
 }
 
@@ -403,7 +489,7 @@ async fn submit<T: Serialize>(
     request: &T,
 ) -> Result<Response, Problem> {
     let key = idempotency_key(headers)?;
-    queue_has_room(&app.store).await?;
+    queue_has_room(&app.store, app.limits.max_queued).await?;
     let spec = serde_json::to_value(request).map_err(Problem::internal)?;
     let scene_id = match spec.get("scene") {
         Some(s) => Some(app.store.insert_scene(s).await?),

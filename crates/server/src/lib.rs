@@ -66,21 +66,19 @@ pub fn router(state: AppState) -> Router {
         .route("/", get(dashboard))
         .fallback(api::not_found)
         .layer(middleware::from_fn_with_state(state.clone(), require_token))
-        .layer(DefaultBodyLimit::max(api::MAX_BODY_BYTES))
+        .layer(DefaultBodyLimit::max(state.limits.max_body_bytes))
         .layer(tower_http::trace::TraceLayer::new_for_http())
         .with_state(state)
 }
 
-/// Writes need `Authorization: Bearer TOKEN` once any API token exists (`fracfit token add`).
+/// Paths any client may read: health, metrics, the spec and the dashboard page itself.
+const ALWAYS_OPEN: [&str; 4] = ["/healthz", "/metrics", "/v1/openapi.json", "/"];
+
+/// Writes need `Authorization: Bearer TOKEN` (`fracfit token create --name NAME`); reads too
+/// unless the server was started with public reads (the default).
 async fn require_token(State(app): State<AppState>, request: Request, next: Next) -> Response {
-    if request.method() == axum::http::Method::GET {
-        return next.run(request).await;
-    }
-    let needed = match app.store.tokens_exist().await {
-        Ok(n) => n,
-        Err(e) => return Problem::from(e).into_response(),
-    };
-    if !needed {
+    let read = request.method() == axum::http::Method::GET;
+    if read && (app.limits.public_reads || ALWAYS_OPEN.contains(&request.uri().path())) {
         return next.run(request).await;
     }
     let token = request
@@ -89,15 +87,28 @@ async fn require_token(State(app): State<AppState>, request: Request, next: Next
         .and_then(|v| v.to_str().ok())
         .and_then(|v| v.strip_prefix("Bearer "))
         .map(str::to_string);
-    match token {
-        Some(t) if app.store.token_valid(&t).await.unwrap_or(false) => next.run(request).await,
-        _ => Problem::new(
-            StatusCode::UNAUTHORIZED,
-            "unauthorized",
-            "this server needs 'Authorization: Bearer TOKEN' for writes",
-        )
-        .into_response(),
+    let valid = match &token {
+        Some(t) => match app.store.token_valid(t).await {
+            Ok(v) => v,
+            Err(e) => return Problem::from(e).into_response(),
+        },
+        None => false,
+    };
+    if valid {
+        return next.run(request).await;
     }
+    let detail = match (token, app.store.tokens_exist().await.unwrap_or(false)) {
+        (_, false) => "no API token exists yet: create one with `fracfit token create --name NAME`",
+        (None, true) => "this request needs 'Authorization: Bearer TOKEN'",
+        (Some(_), true) => "the token is not valid",
+    };
+    let mut p = Problem::new(StatusCode::UNAUTHORIZED, "unauthorized", detail);
+    p.errors.push(problem::FieldError {
+        field: "Authorization".into(),
+        line: None,
+        message: detail.into(),
+    });
+    p.into_response()
 }
 
 /// The dashboard page.
@@ -121,6 +132,8 @@ pub struct ServeOptions {
     pub listen: SocketAddr,
     /// Worker threads.
     pub workers: usize,
+    /// Limits and access.
+    pub limits: api::Limits,
 }
 
 /// Errors of the service's start.
@@ -145,6 +158,15 @@ pub struct Service {
 impl Service {
     /// Opens the store, recovers jobs a dead process left running, starts the workers.
     pub async fn start(database: &std::path::Path, workers: usize) -> Result<Self, ServeError> {
+        Self::start_with(database, workers, api::Limits::default()).await
+    }
+
+    /// [`Service::start`] with limits.
+    pub async fn start_with(
+        database: &std::path::Path,
+        workers: usize,
+        limits: api::Limits,
+    ) -> Result<Self, ServeError> {
         let store = Store::open(database).await?;
         let recovered = store.recover().await?;
         if recovered.requeued + recovered.failed > 0 {
@@ -161,8 +183,17 @@ impl Service {
             Arc::clone(&pool),
             tokio::runtime::Handle::current(),
         );
+        if !store.tokens_exist().await? {
+            tracing::warn!(
+                "no API token yet: writes are refused until `fracfit token create --name NAME`"
+            );
+        }
         Ok(Self {
-            state: AppState { store, pool },
+            state: AppState {
+                store,
+                pool,
+                limits,
+            },
             workers: handles,
         })
     }
@@ -183,7 +214,7 @@ impl Service {
 
 /// Serves until SIGTERM or Ctrl-C, then shuts down gracefully.
 pub async fn serve(options: ServeOptions) -> Result<(), ServeError> {
-    let service = Service::start(&options.database, options.workers).await?;
+    let service = Service::start_with(&options.database, options.workers, options.limits).await?;
     let listener = tokio::net::TcpListener::bind(options.listen).await?;
     tracing::info!(
         address = %listener.local_addr()?,

@@ -21,9 +21,6 @@ pub const EXAMPLES: [(&str, &str); 2] = [
     ),
 ];
 
-/// Most particles a submitted scene may have (estimated from its area and radius).
-pub const MAX_PARTICLES: f64 = 150_000.0;
-
 /// A scene inline or by example name.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(untagged)]
@@ -55,15 +52,15 @@ impl SceneRef {
         }
     }
 
-    /// The parsed scene with overrides, within the server's particle limit.
-    pub fn resolve(&self, set: &[String]) -> Result<Scene, Problem> {
+    /// The parsed scene with overrides, within a particle budget.
+    pub fn resolve(&self, set: &[String], max_particles: f64) -> Result<Scene, Problem> {
         let scene = Scene::parse(&self.text()?, set)?;
         let estimate = estimated_particles(&scene);
-        if estimate > MAX_PARTICLES {
+        if estimate > max_particles {
             return Err(Problem::field(
                 "scene.packing.radius_mm",
                 format!(
-                    "about {estimate:.0} particles at R = {} mm; this server takes at most {MAX_PARTICLES:.0}",
+                    "about {estimate:.0} particles at R = {} mm; this server takes at most {max_particles:.0}",
                     scene.packing.radius_mm
                 ),
             ));
@@ -155,8 +152,8 @@ pub struct CalibrationPlan {
 
 impl CalibrationRequest {
     /// Validates everything but the experiment's existence.
-    pub fn plan(&self) -> Result<CalibrationPlan, Problem> {
-        let scene = self.scene.resolve(&self.set)?;
+    pub fn plan(&self, max_particles: f64) -> Result<CalibrationPlan, Problem> {
+        let scene = self.scene.resolve(&self.set, max_particles)?;
         let params = Param::parse_list(&self.fit.join(","))?;
         let space = Space::new(&scene, &params, &self.bounds)?;
         let config = FitOptions {

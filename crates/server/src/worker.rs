@@ -158,7 +158,8 @@ fn calibration(store: &Store, handle: &Handle, job: &Job, cancel: &Arc<AtomicBoo
         Ok(r) => r,
         Err(e) => return Outcome::Failed(format!("stored request does not parse: {e}")),
     };
-    let plan = match request.plan() {
+    // Limits were checked when the job was accepted.
+    let plan = match request.plan(f64::INFINITY) {
         Ok(p) => p,
         Err(p) => return Outcome::Failed(p.detail),
     };
@@ -224,7 +225,7 @@ fn simulation(store: &Store, handle: &Handle, job: &Job) -> Outcome {
         Ok(r) => r,
         Err(e) => return Outcome::Failed(format!("stored request does not parse: {e}")),
     };
-    let scene = match request.scene.resolve(&request.set) {
+    let scene = match request.scene.resolve(&request.set, f64::INFINITY) {
         Ok(s) => s,
         Err(p) => return Outcome::Failed(p.detail),
     };

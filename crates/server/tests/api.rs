@@ -8,6 +8,7 @@ use std::time::{Duration, Instant};
 use axum::Router;
 use axum::body::Body;
 use axum::http::{HeaderMap, Method, Request, StatusCode, header};
+use fracfit_server::api::Limits;
 use fracfit_server::{ROUTES, Service, router};
 use http_body_util::BodyExt;
 use serde_json::{Value, json};
@@ -36,12 +37,38 @@ struct Reply {
     text: String,
 }
 
+/// The API token every test server has.
+const TOKEN: &str = "test-token";
+
+/// A service on a fresh database with one API token, and its router.
+async fn serve(workers: usize) -> (Service, Router) {
+    serve_at(&db_path(), workers, Limits::default()).await
+}
+
+async fn serve_at(path: &std::path::Path, workers: usize, limits: Limits) -> (Service, Router) {
+    let service = Service::start_with(path, workers, limits)
+        .await
+        .expect("service");
+    if !service.state.store.token_valid(TOKEN).await.expect("store") {
+        service
+            .state
+            .store
+            .add_token("tests", TOKEN)
+            .await
+            .expect("token");
+    }
+    let app = router(service.state.clone());
+    (service, app)
+}
+
+/// A request with the test token.
 async fn call(app: &Router, method: Method, uri: &str, content_type: &str, body: Vec<u8>) -> Reply {
+    let auth = format!("Bearer {TOKEN}");
     call_with(
         app,
         method,
         uri,
-        &[(header::CONTENT_TYPE.as_str(), content_type)],
+        &[("content-type", content_type), ("authorization", &auth)],
         body,
     )
     .await
@@ -148,8 +175,7 @@ fn coarse_calibration(experiment_id: i64) -> Value {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn upload_then_calibrate_then_read_the_result_events_and_history() {
-    let service = Service::start(&db_path(), 1).await.expect("service");
-    let app = router(service.state.clone());
+    let (service, app) = serve(1).await;
     let id = upload_synthetic(&app).await;
     // The same bytes again: the stored experiment, not a second one.
     let again = call(
@@ -233,8 +259,7 @@ async fn upload_then_calibrate_then_read_the_result_events_and_history() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn cancel_a_queued_job_at_once_and_a_running_one_at_its_next_run_while_the_api_answers() {
-    let service = Service::start(&db_path(), 1).await.expect("service");
-    let app = router(service.state.clone());
+    let (service, app) = serve(1).await;
     let id = upload_synthetic(&app).await;
     // A long calibration (Nelder–Mead at R = 1 mm) takes the only worker.
     let long = json!({
@@ -272,106 +297,404 @@ async fn cancel_a_queued_job_at_once_and_a_running_one_at_its_next_run_while_the
     service.stop().await;
 }
 
+/// One malformed request and what it must get.
+struct Bad {
+    method: Method,
+    uri: String,
+    content_type: &'static str,
+    body: Vec<u8>,
+    status: StatusCode,
+    /// The field the problem must name (`errors[0].field`), if any.
+    field: Option<&'static str>,
+}
+
+fn bad(
+    method: Method,
+    uri: &str,
+    content_type: &'static str,
+    body: impl Into<Vec<u8>>,
+    status: u16,
+    field: Option<&'static str>,
+) -> Bad {
+    Bad {
+        method,
+        uri: uri.to_string(),
+        content_type,
+        body: body.into(),
+        status: StatusCode::from_u16(status).expect("status"),
+        field,
+    }
+}
+
+fn calibration_case(id: i64, extra: Value) -> Vec<u8> {
+    let mut body = json!({"experiment_id": id, "scene": "dct_homogeneous"});
+    if let (Some(b), Some(e)) = (body.as_object_mut(), extra.as_object()) {
+        for (k, v) in e {
+            b.insert(k.clone(), v.clone());
+        }
+    }
+    body.to_string().into_bytes()
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn bad_input_is_a_problem_naming_the_field_never_a_500() {
-    let service = Service::start(&db_path(), 1).await.expect("service");
-    let app = router(service.state.clone());
-    let nan = "CMOD (mm),Force (kN)\n0.0,0.0\n0.1,NaN\n";
-    let r = call(
+async fn malformed_requests_get_the_right_4xx_problem_and_change_nothing() {
+    let limits = Limits {
+        max_body_bytes: 64 * 1024,
+        ..Default::default()
+    };
+    let (service, app) = serve_at(&db_path(), 1, limits).await;
+    let id = upload_synthetic(&app).await;
+    let done = post_json(
         &app,
-        Method::POST,
-        "/v1/experiments",
-        "text/csv",
-        nan.as_bytes().to_vec(),
+        "/v1/simulations",
+        json!({"scene": "seb_gregoire2013", "set": ["packing.radius_mm=1.0"]}),
     )
     .await;
-    assert_eq!(r.status, StatusCode::UNPROCESSABLE_ENTITY);
-    assert_eq!(r.headers[header::CONTENT_TYPE], "application/problem+json");
-    assert_eq!(r.body["errors"][0]["field"], "Force (kN)");
-    assert_eq!(r.body["errors"][0]["line"], 3);
-    let id = upload_synthetic(&app).await;
-    let cases = [
-        (
-            json!({"experiment_id": id, "scene": "dct_homogeneous", "set": ["material.poisson_ratio=0.3"]}),
-            "scene.material.poisson_ratio",
+    let sim = done.body["id"].as_i64().expect("id");
+    wait_for(
+        &app,
+        &format!("/v1/simulations/{sim}"),
+        state_is("succeeded"),
+    )
+    .await;
+    let csv = |rows: &str| format!("CMOD (mm),Force (kN)\n{rows}").into_bytes();
+    // 30 rows with one bad cell at row `at`.
+    let with_bad_cell = |at: usize, cell: &str| -> String {
+        (0..30)
+            .map(|i| {
+                let f = if i == at {
+                    cell.to_string()
+                } else {
+                    i.to_string()
+                };
+                format!("{},{f}\n", i as f64 * 0.01)
+            })
+            .collect()
+    };
+    let (many, word) = (with_bad_cell(8, "NaN"), with_bad_cell(3, "abc"));
+    let (post, get_) = (Method::POST, Method::GET);
+    let cal = "/v1/calibrations";
+    let cases = vec![
+        bad(
+            post.clone(),
+            "/v1/experiments",
+            "text/csv",
+            csv(&many),
+            422,
+            Some("Force (kN)"),
         ),
-        (
-            json!({"experiment_id": 999, "scene": "dct_homogeneous"}),
-            "experiment_id",
+        bad(
+            post.clone(),
+            "/v1/experiments",
+            "text/csv",
+            csv(&word),
+            422,
+            Some("Force (kN)"),
         ),
-        (
-            json!({"experiment_id": id, "scene": "no_such_scene"}),
-            "scene",
+        bad(
+            post.clone(),
+            "/v1/experiments",
+            "text/csv",
+            csv("0,0\n0.1,1\n"),
+            422,
+            Some("body"),
         ),
-        (
-            json!({"experiment_id": id, "scene": "dct_homogeneous", "fit": ["toughness"]}),
-            "fit",
+        bad(
+            post.clone(),
+            "/v1/experiments",
+            "text/csv",
+            b"x,y\n1,2\n".to_vec(),
+            422,
+            Some("body"),
         ),
-        (
-            json!({"experiment_id": id, "scene": "dct_homogeneous", "solver": "genetic"}),
-            "solver",
+        bad(
+            post.clone(),
+            "/v1/experiments",
+            "image/png",
+            csv(&many),
+            415,
+            Some("Content-Type"),
         ),
-        (
-            json!({"experiment_id": id, "scene": "dct_homogeneous", "max_evals": 0}),
-            "max_evals",
+        bad(
+            post.clone(),
+            "/v1/experiments",
+            "application/json",
+            b"{\"cmod_mm\": [1, 2]}".to_vec(),
+            422,
+            Some("force_n"),
         ),
-        (
-            json!({"experiment_id": id, "scene": "dct_homogeneous", "set": ["packing.radius_mm=0.1"]}),
-            "scene.packing.radius_mm",
+        bad(
+            post.clone(),
+            "/v1/experiments",
+            "text/csv",
+            vec![0xff, 0xfe, 0x00, 0x41],
+            422,
+            Some("body"),
         ),
-        (
-            json!({"experiment_id": id, "scene": "dct_homogeneous", "colour": "red"}),
-            "colour",
+        bad(
+            post.clone(),
+            "/v1/experiments?force_unit=tonnes",
+            "text/csv",
+            csv(&many),
+            422,
+            Some("force_unit"),
+        ),
+        bad(
+            post.clone(),
+            "/v1/experiments?colour=red",
+            "text/csv",
+            csv(&many),
+            422,
+            Some("query"),
+        ),
+        bad(
+            post.clone(),
+            "/v1/experiments",
+            "text/csv",
+            vec![b'0'; 100 * 1024],
+            413,
+            None,
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "text/plain",
+            calibration_case(id, json!({})),
+            415,
+            Some("Content-Type"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            b"{not json".to_vec(),
+            422,
+            None,
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            vec![b' '; 100 * 1024],
+            413,
+            None,
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            calibration_case(id, json!({"set": ["material.poisson_ratio=0.3"]})),
+            422,
+            Some("scene.material.poisson_ratio"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            calibration_case(999, json!({})),
+            422,
+            Some("experiment_id"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            calibration_case(id, json!({"scene": "no_such_scene"})),
+            422,
+            Some("scene"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            calibration_case(id, json!({"fit": ["toughness"]})),
+            422,
+            Some("fit"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            calibration_case(id, json!({"solver": "genetic"})),
+            422,
+            Some("solver"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            calibration_case(id, json!({"max_evals": 0})),
+            422,
+            Some("max_evals"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            calibration_case(id, json!({"set": ["packing.radius_mm=0.1"]})),
+            422,
+            Some("scene.packing.radius_mm"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            calibration_case(id, json!({"colour": "red"})),
+            422,
+            Some("colour"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            calibration_case(
+                id,
+                json!({"bounds": {"strength_mpa": {"lower": 5.0, "upper": 6.0}}}),
+            ),
+            422,
+            Some("bounds.strength_mpa.initial"),
+        ),
+        bad(
+            post.clone(),
+            "/v1/simulations",
+            "application/json",
+            b"{}".to_vec(),
+            422,
+            Some("scene"),
+        ),
+        bad(
+            post.clone(),
+            "/v1/calibrations/77/cancel",
+            "application/json",
+            Vec::new(),
+            404,
+            None,
+        ),
+        bad(
+            get_.clone(),
+            "/v1/calibrations/abc",
+            "application/json",
+            Vec::new(),
+            422,
+            Some("id"),
+        ),
+        bad(
+            get_.clone(),
+            "/v1/calibrations/77",
+            "application/json",
+            Vec::new(),
+            404,
+            None,
+        ),
+        bad(
+            get_.clone(),
+            &format!("/v1/calibrations/{sim}"),
+            "application/json",
+            Vec::new(),
+            404,
+            None,
+        ),
+        bad(
+            get_.clone(),
+            "/v1/experiments/77",
+            "application/json",
+            Vec::new(),
+            404,
+            None,
+        ),
+        bad(
+            get_.clone(),
+            "/v1/nothing",
+            "application/json",
+            Vec::new(),
+            404,
+            None,
+        ),
+        bad(
+            get_.clone(),
+            "/v1/jobs?state=finished",
+            "application/json",
+            Vec::new(),
+            422,
+            Some("state"),
+        ),
+        bad(
+            get_.clone(),
+            "/v1/jobs?page_size=0",
+            "application/json",
+            Vec::new(),
+            422,
+            Some("page_size"),
+        ),
+        bad(
+            get_.clone(),
+            "/v1/jobs?page_token=xyz",
+            "application/json",
+            Vec::new(),
+            422,
+            Some("page_token"),
         ),
     ];
-    for (body, field) in cases {
-        let r = post_json(&app, "/v1/calibrations", body.clone()).await;
+    assert!(cases.len() >= 20);
+    for case in cases {
+        let before = service.state.store.table_counts().await.expect("counts");
+        let r = call(
+            &app,
+            case.method.clone(),
+            &case.uri,
+            case.content_type,
+            case.body,
+        )
+        .await;
+        let label = format!("{} {}", case.method, case.uri);
+        assert_eq!(r.status, case.status, "{label}: {}", r.text);
         assert_eq!(
-            r.status,
-            StatusCode::UNPROCESSABLE_ENTITY,
-            "{body}: {}",
-            r.text
+            r.headers[header::CONTENT_TYPE],
+            "application/problem+json",
+            "{label}"
         );
-        assert_eq!(r.body["errors"][0]["field"], field, "{body}: {}", r.text);
+        assert_eq!(r.body["status"], case.status.as_u16(), "{label}");
+        assert!(
+            r.body["detail"].as_str().is_some_and(|d| !d.is_empty()),
+            "{label}"
+        );
+        if let Some(field) = case.field {
+            assert_eq!(r.body["errors"][0]["field"], field, "{label}: {}", r.text);
+        }
+        let after = service.state.store.table_counts().await.expect("counts");
+        assert_eq!(before, after, "{label} changed the database");
     }
-    let r = call(
+    let long_key = "k".repeat(201);
+    let auth = format!("Bearer {TOKEN}");
+    let r = call_with(
         &app,
         Method::POST,
-        "/v1/calibrations",
-        "application/json",
-        b"{not json".to_vec(),
+        "/v1/simulations",
+        &[
+            ("content-type", "application/json"),
+            ("authorization", &auth),
+            ("idempotency-key", &long_key),
+        ],
+        json!({"scene": "seb_gregoire2013"})
+            .to_string()
+            .into_bytes(),
     )
     .await;
-    assert_eq!(r.status, StatusCode::UNPROCESSABLE_ENTITY, "{}", r.text);
-    for uri in ["/v1/calibrations/77", "/v1/experiments/77", "/v1/nothing"] {
-        let r = get(&app, uri).await;
-        assert_eq!(r.status, StatusCode::NOT_FOUND, "{uri}");
-        assert_eq!(r.headers[header::CONTENT_TYPE], "application/problem+json");
-    }
-    let r = get(&app, "/v1/jobs?state=finished").await;
-    assert_eq!(r.body["errors"][0]["field"], "state");
-    let r = get(&app, "/v1/calibrations/abc").await;
-    assert_eq!(r.status, StatusCode::UNPROCESSABLE_ENTITY);
-    // Nothing was queued by any of these.
-    assert_eq!(
-        get(&app, "/v1/jobs").await.body["items"]
-            .as_array()
-            .map(Vec::len),
-        Some(0)
-    );
+    assert_eq!(r.body["errors"][0]["field"], "Idempotency-Key");
     service.stop().await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn idempotency_key_returns_the_first_job_and_pages_walk_the_history() {
-    let service = Service::start(&db_path(), 1).await.expect("service");
-    let app = router(service.state.clone());
+    let (service, app) = serve(1).await;
     let sim = json!({"scene": "seb_gregoire2013", "set": ["packing.radius_mm=1.0"]})
         .to_string()
         .into_bytes();
+    let auth = format!("Bearer {TOKEN}");
     let headers = [
         ("content-type", "application/json"),
         ("idempotency-key", "lab-42"),
+        ("authorization", auth.as_str()),
     ];
     let a = call_with(&app, Method::POST, "/v1/simulations", &headers, sim.clone()).await;
     let b = call_with(&app, Method::POST, "/v1/simulations", &headers, sim.clone()).await;
@@ -445,8 +768,7 @@ async fn a_job_left_running_by_a_dead_process_runs_again_after_a_restart() {
     let claimed = store.claim().await.expect("claim").expect("a job");
     assert_eq!(claimed.id, job.id);
     drop(store);
-    let service = Service::start(&path, 1).await.expect("restart");
-    let app = router(service.state.clone());
+    let (service, app) = serve_at(&path, 1, Limits::default()).await;
     let done = wait_for(
         &app,
         &format!("/v1/simulations/{}", job.id),
@@ -485,8 +807,7 @@ async fn two_workers_never_claim_the_same_job() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn openapi_json_is_the_yaml_in_the_repo_and_describes_every_route() {
-    let service = Service::start(&db_path(), 1).await.expect("service");
-    let app = router(service.state.clone());
+    let (service, app) = serve(1).await;
     let served = get(&app, "/v1/openapi.json").await.body;
     let path = format!("{}/../../api/openapi.yaml", env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
@@ -514,42 +835,142 @@ async fn openapi_json_is_the_yaml_in_the_repo_and_describes_every_route() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn writes_need_a_token_once_one_exists() {
-    let path = db_path();
-    let service = Service::start(&path, 1).await.expect("service");
-    service
-        .state
-        .store
-        .add_token("lab", "s3cret")
-        .await
-        .expect("token");
-    let app = router(service.state.clone());
+async fn writes_need_a_valid_token_and_tokens_are_stored_hashed() {
+    let (service, app) = serve(1).await;
     let csv = example("dct_synthetic_lab.tsv");
-    let r = call(
-        &app,
-        Method::POST,
-        "/v1/experiments",
-        "text/csv",
-        csv.clone(),
-    )
-    .await;
-    assert_eq!(r.status, StatusCode::UNAUTHORIZED);
-    let r = call_with(
-        &app,
-        Method::POST,
-        "/v1/experiments",
-        &[
-            ("content-type", "text/csv"),
-            ("authorization", "Bearer s3cret"),
-        ],
-        csv,
-    )
-    .await;
+    for auth in [
+        None,
+        Some("Bearer wrong"),
+        Some("test-token"),
+        Some("Basic dGVzdA=="),
+    ] {
+        let mut headers = vec![("content-type", "text/csv")];
+        if let Some(a) = auth {
+            headers.push(("authorization", a));
+        }
+        let r = call_with(&app, Method::POST, "/v1/experiments", &headers, csv.clone()).await;
+        assert_eq!(r.status, StatusCode::UNAUTHORIZED, "{auth:?}: {}", r.text);
+        assert_eq!(r.body["errors"][0]["field"], "Authorization");
+    }
+    let r = call(&app, Method::POST, "/v1/experiments", "text/csv", csv).await;
     assert_eq!(r.status, StatusCode::CREATED, "{}", r.text);
     assert_eq!(
         get(&app, "/v1/jobs").await.status,
         StatusCode::OK,
-        "reads stay open"
+        "reads are open by default"
+    );
+    let hashes = service.state.store.token_hashes().await.expect("hashes");
+    assert_eq!(hashes.len(), 1);
+    assert!(
+        !hashes[0].contains(TOKEN) && hashes[0].len() == 64,
+        "stored: {}",
+        hashes[0]
+    );
+    service.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn private_reads_need_the_token_too_but_health_and_the_spec_stay_open() {
+    let limits = Limits {
+        public_reads: false,
+        ..Default::default()
+    };
+    let (service, app) = serve_at(&db_path(), 1, limits).await;
+    let anonymous = |uri: &'static str| call_with(&app, Method::GET, uri, &[], Vec::new());
+    assert_eq!(anonymous("/v1/jobs").await.status, StatusCode::UNAUTHORIZED);
+    let auth = format!("Bearer {TOKEN}");
+    let r = call_with(
+        &app,
+        Method::GET,
+        "/v1/jobs",
+        &[("authorization", &auth)],
+        Vec::new(),
+    )
+    .await;
+    assert_eq!(r.status, StatusCode::OK);
+    for open in ["/healthz", "/metrics", "/v1/openapi.json", "/"] {
+        assert_eq!(anonymous(open).await.status, StatusCode::OK, "{open}");
+    }
+    service.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn two_hundred_submissions_from_twenty_clients_all_finish_each_claimed_once() {
+    let (service, app) = serve(2).await;
+    let clients: Vec<_> = (0..20)
+        .map(|c| {
+            let app = app.clone();
+            tokio::spawn(async move {
+                let mut ids = Vec::new();
+                for k in 0..10 {
+                    // Distinct scenes (a different stop force) so no two requests are the same.
+                    let body = json!({"scene": "seb_gregoire2013",
+                        "set": ["packing.radius_mm=1.0", format!("loading.stop_force_kn={}", 0.02 + 0.001 * (10 * c + k) as f64)]});
+                    let r = post_json(&app, "/v1/simulations", body).await;
+                    assert_eq!(r.status, StatusCode::ACCEPTED, "{}", r.text);
+                    ids.push(r.body["id"].as_i64().expect("id"));
+                }
+                ids
+            })
+        })
+        .collect();
+    let mut ids = Vec::new();
+    for c in clients {
+        ids.extend(c.await.expect("client"));
+    }
+    assert_eq!(ids.len(), 200);
+    // Health while both workers are busy (measured and reported, not asserted as a timing).
+    let mut latencies_ms = Vec::new();
+    for _ in 0..100 {
+        let t = Instant::now();
+        let r = get(&app, "/healthz").await;
+        latencies_ms.push(t.elapsed().as_secs_f64() * 1e3);
+        assert_eq!(r.status, StatusCode::OK);
+    }
+    latencies_ms.sort_by(f64::total_cmp);
+    println!(
+        "healthz while {} workers busy: median {:.2} ms, p99 {:.2} ms",
+        service.state.pool.busy.load(Ordering::Relaxed),
+        latencies_ms[50],
+        latencies_ms[98]
+    );
+    let start = Instant::now();
+    loop {
+        let counts = service.state.store.counts().await.expect("counts");
+        let ended: i64 = counts
+            .iter()
+            .filter(|(s, _)| s.is_terminal())
+            .map(|c| c.1)
+            .sum();
+        if ended == 200 {
+            break;
+        }
+        assert!(start.elapsed() < Duration::from_secs(600), "{counts:?}");
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+    let jobs = service
+        .state
+        .store
+        .jobs(&fracfit_store::JobQuery {
+            limit: 1000,
+            ..Default::default()
+        })
+        .await
+        .expect("jobs");
+    assert_eq!(jobs.len(), 200);
+    for j in &jobs {
+        assert_eq!(
+            j.state,
+            fracfit_store::JobState::Succeeded,
+            "job {}: {:?}",
+            j.id,
+            j.error
+        );
+        assert_eq!(j.claims, 1, "job {} claimed {} times", j.id, j.claims);
+    }
+    println!(
+        "200 simulations on 2 workers in {:.1} s",
+        start.elapsed().as_secs_f64()
     );
     service.stop().await;
 }

@@ -145,6 +145,12 @@ async fn dashboard_uploads_calibrates_plots_and_cancels_in_a_real_browser() {
     let service = Service::start(&dir.join("fracfit.db"), 1)
         .await
         .expect("service");
+    service
+        .state
+        .store
+        .add_token("browser", "dashboard-token")
+        .await
+        .expect("token");
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
         .await
         .expect("bind");
@@ -185,6 +191,16 @@ async fn dashboard_uploads_calibrates_plots_and_cancels_in_a_real_browser() {
     }
     std::fs::write(&bad, text).expect("bad file");
     open(&c, &format!("{base}/#/upload")).await;
+    let token = c
+        .wait()
+        .for_element(Locator::Id("token"))
+        .await
+        .expect("token field");
+    let tab = char::from(fantoccini::key::Key::Tab);
+    token
+        .send_keys(&format!("dashboard-token{tab}"))
+        .await
+        .expect("type the token");
     let file = c
         .wait()
         .for_element(Locator::Id("file"))
@@ -254,7 +270,9 @@ async fn dashboard_uploads_calibrates_plots_and_cancels_in_a_real_browser() {
         const body = JSON.stringify({experiment_id: 1, scene: "dct_homogeneous",
             set: ["packing.radius_mm=1.0"], solver: "nelder-mead", max_evals: 3000});
         const post = () => fetch("/v1/calibrations", {method: "POST",
-            headers: {"content-type": "application/json"}, body}).then(r => r.json());
+            headers: {"content-type": "application/json",
+                      "authorization": "Bearer " + localStorage.getItem("fracfit-token")},
+            body}).then(r => r.json());
         return post().then(a => post().then(b => [a.id, b.id]));
     "#;
     let ids = c.execute(submit, vec![]).await.expect("submit jobs");

@@ -196,6 +196,8 @@ pub struct Job {
     pub state: JobState,
     /// Runs interrupted by a dead process.
     pub attempts: i64,
+    /// Times a worker claimed it (1 for a job that ran once).
+    pub claims: i64,
     /// Interrupted runs allowed before the job fails.
     pub max_attempts: i64,
     /// Times (Unix ms).
@@ -280,7 +282,7 @@ pub struct JobQuery {
     pub limit: i64,
 }
 
-const JOB_COLUMNS: &str = "id, kind, state, attempts, max_attempts, created_at_ms, started_at_ms, \
+const JOB_COLUMNS: &str = "id, kind, state, attempts, claims, max_attempts, created_at_ms, started_at_ms, \
      finished_at_ms, heartbeat_at_ms, experiment_id, scene_id, spec_json, progress_json, \
      result_json, error, cancel_requested";
 
@@ -310,6 +312,7 @@ fn job_of(row: &sqlx::sqlite::SqliteRow) -> Result<Job, StoreError> {
         kind: kind.parse().map_err(bad)?,
         state: state.parse().map_err(bad)?,
         attempts: row.try_get("attempts")?,
+        claims: row.try_get("claims")?,
         max_attempts: row.try_get("max_attempts")?,
         created_at_ms: row.try_get("created_at_ms")?,
         started_at_ms: row.try_get("started_at_ms")?,
@@ -522,7 +525,8 @@ impl Store {
     pub async fn claim(&self) -> Result<Option<Job>, StoreError> {
         let now = now_ms();
         let row = sqlx::query(sqlx::AssertSqlSafe(format!(
-            "UPDATE jobs SET state = 'running', started_at_ms = ?1, heartbeat_at_ms = ?1 \
+            "UPDATE jobs SET state = 'running', claims = claims + 1, started_at_ms = ?1, \
+             heartbeat_at_ms = ?1 \
              WHERE id = (SELECT id FROM jobs WHERE state = 'queued' ORDER BY id LIMIT 1) \
              AND state = 'queued' RETURNING {JOB_COLUMNS}"
         )))
@@ -739,6 +743,33 @@ impl Store {
                 ))
             })
             .collect()
+    }
+
+    /// Rows in each table: experiments, scenes, jobs, job events, tokens (to show that a
+    /// refused request changed nothing).
+    pub async fn table_counts(&self) -> Result<[i64; 5], StoreError> {
+        let row = sqlx::query(
+            "SELECT (SELECT COUNT(*) FROM experiments) AS e, (SELECT COUNT(*) FROM scenes) AS s, \
+             (SELECT COUNT(*) FROM jobs) AS j, (SELECT COUNT(*) FROM job_events) AS v, \
+             (SELECT COUNT(*) FROM api_tokens) AS t",
+        )
+        .fetch_one(&self.pool)
+        .await?;
+        Ok([
+            row.try_get("e")?,
+            row.try_get("s")?,
+            row.try_get("j")?,
+            row.try_get("v")?,
+            row.try_get("t")?,
+        ])
+    }
+
+    /// Every stored token hash (for the test that no token is kept in clear).
+    pub async fn token_hashes(&self) -> Result<Vec<String>, StoreError> {
+        let rows = sqlx::query("SELECT token_hash FROM api_tokens")
+            .fetch_all(&self.pool)
+            .await?;
+        rows.iter().map(|r| Ok(r.try_get("token_hash")?)).collect()
     }
 
     /// Stores an API token's hash under a name.
