@@ -30,6 +30,7 @@ pub mod dofs;
 pub mod elastic;
 pub mod element;
 pub mod error;
+pub mod explicit;
 pub mod factor;
 pub mod kinematics;
 pub mod linear;

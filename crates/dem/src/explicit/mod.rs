@@ -1,0 +1,204 @@
+//! The explicit reference solver (PFC-style dynamics), one module per stage of a step:
+//! [`forces`] (bonds and elements, in parallel, gathered in a fixed order so results are
+//! bit-identical for any thread count), [`integrate`] (local non-viscous damping and the
+//! central-difference update), [`timestep`] (the critical step from the stiffest spring and the
+//! lightest particle) and [`energy`] (kinetic, strain, damage, friction and damping work).
+//!
+//! This is the core only: contact detection, servo-controlled loading and the specimen runs
+//! are not built yet (issue 4 stays open).
+
+pub mod energy;
+pub mod forces;
+pub mod integrate;
+pub mod timestep;
+
+use crate::element::{Element, ElementState};
+use crate::error::{DemError, require_non_negative, require_positive};
+use crate::model::Assembly;
+
+pub use energy::Energy;
+
+/// Settings of the explicit integration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExplicitSettings {
+    /// PFC's local non-viscous damping coefficient α (–), 0 for none.
+    pub local_damping: f64,
+    /// Viscous damping as a fraction of the critical rate 2√(k/m) of each particle (–).
+    pub viscous_ratio: f64,
+    /// Fraction of the critical time step used (–).
+    pub safety: f64,
+    /// Particle density (kg/m³).
+    pub density_kg_m3: f64,
+    /// Mass scaling for quasi-static runs (–, 1 for none); reported by whoever uses it.
+    pub density_scale: f64,
+}
+
+impl Default for ExplicitSettings {
+    fn default() -> Self {
+        Self {
+            local_damping: 0.7,
+            viscous_ratio: 0.0,
+            safety: 0.8,
+            density_kg_m3: 2400.0,
+            density_scale: 1.0,
+        }
+    }
+}
+
+impl ExplicitSettings {
+    /// Range checks naming the field.
+    pub fn validate(&self) -> Result<(), DemError> {
+        require_non_negative("explicit.local_damping", self.local_damping)?;
+        if self.local_damping >= 1.0 {
+            return Err(DemError::invalid(
+                "explicit.local_damping",
+                "must be below 1",
+            ));
+        }
+        require_non_negative("explicit.viscous_ratio", self.viscous_ratio)?;
+        require_positive("explicit.safety", self.safety)?;
+        if self.safety > 1.0 {
+            return Err(DemError::invalid("explicit.safety", "must be at most 1"));
+        }
+        require_positive("explicit.density_kg_m3", self.density_kg_m3)?;
+        require_positive("explicit.density_scale", self.density_scale)?;
+        Ok(())
+    }
+}
+
+/// Generalised DOFs of every particle as a struct of arrays: x, y, θ.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Dofs {
+    /// x component (m, m/s or N).
+    pub x: Vec<f64>,
+    /// y component.
+    pub y: Vec<f64>,
+    /// Rotation component (rad, rad/s or N·m).
+    pub theta: Vec<f64>,
+}
+
+impl Dofs {
+    /// Zeros for `n` particles.
+    pub fn zeros(n: usize) -> Self {
+        Self {
+            x: vec![0.0; n],
+            y: vec![0.0; n],
+            theta: vec![0.0; n],
+        }
+    }
+
+    fn bond_vector(&self, i: usize, j: usize) -> [f64; 6] {
+        [
+            self.x[i],
+            self.y[i],
+            self.theta[i],
+            self.x[j],
+            self.y[j],
+            self.theta[j],
+        ]
+    }
+}
+
+/// An assembly in motion.
+#[derive(Debug, Clone)]
+pub struct Dynamics<'a> {
+    /// Particles and linear bonds.
+    pub assembly: &'a Assembly,
+    /// Nonlinear elements (cohesive bonds, contacts).
+    pub elements: &'a [Element],
+    /// Element history, committed every step.
+    pub states: Vec<ElementState>,
+    /// Settings.
+    pub settings: ExplicitSettings,
+    /// Mass of each particle (kg).
+    pub mass_kg: Vec<f64>,
+    /// Polar moment of inertia of each particle (kg·m²).
+    pub inertia_kg_m2: Vec<f64>,
+    /// Displacement from the reference configuration.
+    pub u: Dofs,
+    /// Velocity at the half step.
+    pub v: Dofs,
+    /// DOFs held fixed (velocity kept at its value, zero unless set).
+    pub fixed: Vec<[bool; 3]>,
+    /// Critical damping constant 2√(k·m) of each particle's translation and rotation
+    /// (N·s/m, N·m·s), for viscous damping.
+    pub critical_damping: Vec<[f64; 2]>,
+    /// The time step (s).
+    pub dt_s: f64,
+    /// Steps taken.
+    pub steps: usize,
+    /// Energy account.
+    pub energy: Energy,
+}
+
+impl<'a> Dynamics<'a> {
+    /// An assembly at rest in its reference configuration, with the critical time step.
+    pub fn new(
+        assembly: &'a Assembly,
+        elements: &'a [Element],
+        settings: ExplicitSettings,
+    ) -> Result<Self, DemError> {
+        settings.validate()?;
+        assembly.validate()?;
+        let n = assembly.particles.len();
+        let rho = settings.density_kg_m3 * settings.density_scale;
+        let mass_kg: Vec<f64> = assembly
+            .particles
+            .radius_m
+            .iter()
+            .map(|r| rho * std::f64::consts::PI * r * r * assembly.thickness_m)
+            .collect();
+        let inertia_kg_m2 = mass_kg
+            .iter()
+            .zip(&assembly.particles.radius_m)
+            .map(|(m, r)| 0.5 * m * r * r)
+            .collect();
+        let mut d = Self {
+            assembly,
+            elements,
+            states: elements.iter().map(Element::initial_state).collect(),
+            settings,
+            mass_kg,
+            inertia_kg_m2,
+            u: Dofs::zeros(n),
+            v: Dofs::zeros(n),
+            fixed: vec![[false; 3]; n],
+            critical_damping: Vec::new(),
+            dt_s: 0.0,
+            steps: 0,
+            energy: Energy::default(),
+        };
+        let stiffness = timestep::particle_stiffness(&d);
+        d.critical_damping = stiffness
+            .iter()
+            .enumerate()
+            .map(|(p, k)| {
+                [
+                    2.0 * (k[0] * d.mass_kg[p]).sqrt(),
+                    2.0 * (k[1] * d.inertia_kg_m2[p]).sqrt(),
+                ]
+            })
+            .collect();
+        d.dt_s = timestep::critical(&d, &stiffness) * settings.safety;
+        Ok(d)
+    }
+
+    /// One step: forces at the current displacement, damping, update, energy.
+    pub fn step(&mut self) {
+        let f = forces::compute(self);
+        let moved = integrate::advance(self, &f.force);
+        self.states = f.states;
+        energy::account(self, f.strain_j, moved);
+        self.steps += 1;
+    }
+
+    /// Total linear momentum (kg·m/s).
+    pub fn momentum(&self) -> [f64; 2] {
+        let mut p = [0.0; 2];
+        for k in 0..self.mass_kg.len() {
+            p[0] += self.mass_kg[k] * self.v.x[k];
+            p[1] += self.mass_kg[k] * self.v.y[k];
+        }
+        p
+    }
+}

@@ -1,0 +1,203 @@
+//! The explicit solver's core (issue 4, in progress): invariants of the dynamics on bonded
+//! blocks — momentum, energy with and without damping, thread-count independence, forces that
+//! are equal and opposite and vanish at zero displacement, and an open contact feels nothing.
+
+use fracfit_dem::contact::FrictionalContact;
+use fracfit_dem::element::{Element, ElementLaw};
+use fracfit_dem::explicit::{Dynamics, ExplicitSettings, forces};
+use fracfit_dem::{Assembly, Particles, SpringStiffness};
+use fracfit_specimen::Arrangement;
+use fracfit_tests::block;
+use proptest::prelude::*;
+
+const SPRINGS: SpringStiffness = SpringStiffness {
+    kn_n_per_m: 2.0e8,
+    ks_n_per_m: 5.0e7,
+};
+
+fn assembly() -> Assembly {
+    block(Arrangement::Horizontal, 8.0, 6, SPRINGS)
+}
+
+/// A deterministic pseudo-random field in [−1, 1).
+fn field(n: usize, seed: u64) -> Vec<f64> {
+    let mut s = seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1;
+    (0..n)
+        .map(|_| {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        })
+        .collect()
+}
+
+fn undamped() -> ExplicitSettings {
+    ExplicitSettings {
+        local_damping: 0.0,
+        ..ExplicitSettings::default()
+    }
+}
+
+/// Sets an initial displacement field of amplitude `a_m` (rotations a/R).
+fn displace(d: &mut Dynamics<'_>, a_m: f64, seed: u64) {
+    let n = d.mass_kg.len();
+    let (fx, fy, ft) = (field(n, seed), field(n, seed + 1), field(n, seed + 2));
+    for k in 0..n {
+        d.u.x[k] = a_m * fx[k];
+        d.u.y[k] = a_m * fy[k];
+        d.u.theta[k] = a_m / 5e-4 * ft[k];
+    }
+}
+
+#[test]
+fn momentum_is_conserved_for_a_free_assembly_without_damping() {
+    let a = assembly();
+    let mut d = Dynamics::new(&a, &[], undamped()).expect("dynamics");
+    let n = d.mass_kg.len();
+    let (vx, vy) = (field(n, 3), field(n, 4));
+    d.v.x = vx.iter().map(|v| 0.01 * v).collect();
+    d.v.y = vy.iter().map(|v| 0.01 * v).collect();
+    let p0 = d.momentum();
+    let scale: f64 = d.mass_kg.iter().sum::<f64>() * 0.01;
+    for _ in 0..2000 {
+        d.step();
+    }
+    let p = d.momentum();
+    for k in 0..2 {
+        assert!(
+            (p[k] - p0[k]).abs() <= 1e-12 * scale,
+            "momentum {k}: {} → {}",
+            p0[k],
+            p[k]
+        );
+    }
+}
+
+#[test]
+fn with_damping_the_mechanical_energy_decays_and_never_grows_past_its_start() {
+    let a = assembly();
+    let mut d = Dynamics::new(&a, &[], ExplicitSettings::default()).expect("dynamics");
+    displace(&mut d, 1e-7, 7);
+    d.step();
+    let e0 = d.energy.mechanical_j();
+    assert!(e0 > 0.0);
+    let mut worst: f64 = 0.0;
+    for _ in 0..3000 {
+        d.step();
+        worst = worst.max(d.energy.mechanical_j() / e0);
+    }
+    let end = d.energy.mechanical_j() / e0;
+    println!(
+        "damped: dt {:.3e} s, largest E/E0 {worst:.4}, final E/E0 {end:.2e}, damping took {:.3e} J of {e0:.3e} J",
+        d.dt_s, d.energy.damping_j
+    );
+    assert!(worst <= 1.0 + 1e-9, "energy grew to {worst} × its start");
+    assert!(
+        end < 1e-3,
+        "energy left {end} of its start after 3000 steps"
+    );
+}
+
+#[test]
+fn without_any_damping_the_computed_step_is_stable_and_conserves_energy() {
+    let a = assembly();
+    let mut d = Dynamics::new(&a, &[], undamped()).expect("dynamics");
+    displace(&mut d, 1e-7, 11);
+    d.step();
+    let e0 = d.energy.mechanical_j();
+    let (mut lo, mut hi) = (f64::MAX, f64::MIN);
+    for _ in 0..20_000 {
+        d.step();
+        let e = d.energy.mechanical_j() / e0;
+        lo = lo.min(e);
+        hi = hi.max(e);
+    }
+    println!(
+        "undamped, 20,000 steps at dt {:.3e} s: E/E0 in [{lo:.4}, {hi:.4}]",
+        d.dt_s
+    );
+    assert!(lo > 0.9 && hi < 1.1, "E/E0 ranged over [{lo}, {hi}]");
+    assert!(d.u.x.iter().all(|u| u.is_finite() && u.abs() < 1e-5));
+}
+
+#[test]
+fn results_are_bit_identical_with_one_and_two_threads() {
+    let a = assembly();
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("pool");
+        pool.install(|| {
+            let mut d = Dynamics::new(&a, &[], ExplicitSettings::default()).expect("dynamics");
+            displace(&mut d, 1e-7, 5);
+            for _ in 0..500 {
+                d.step();
+            }
+            (d.u.clone(), d.energy)
+        })
+    };
+    let (one, e1) = run(1);
+    let (two, e2) = run(2);
+    assert_eq!(one, two, "displacements differ between 1 and 2 threads");
+    assert_eq!(e1, e2);
+}
+
+#[test]
+fn a_pair_with_no_bond_and_no_overlap_feels_no_force() {
+    let mut particles = Particles::default();
+    particles.push(0.0, 0.0, 5e-4);
+    particles.push(1.5e-3, 0.0, 5e-4);
+    let a = Assembly {
+        particles,
+        bonds: Vec::new(),
+        thickness_m: 0.05,
+    };
+    let contact = FrictionalContact {
+        kn_n_per_m: SPRINGS.kn_n_per_m,
+        ks_n_per_m: SPRINGS.ks_n_per_m,
+        friction: 0.5,
+        gap_m: 5e-4,
+    };
+    let e = [Element::between(&a.particles, 0, 1, ElementLaw::Contact(contact)).expect("element")];
+    let mut d = Dynamics::new(&a, &e, undamped()).expect("dynamics");
+    // Moving towards each other but not closing the 0.5 mm gap, and sliding.
+    d.v.x = vec![0.5, -0.5];
+    d.v.y = vec![0.3, -0.2];
+    for _ in 0..50 {
+        let f = forces::compute(&d);
+        assert!(
+            f.force
+                .x
+                .iter()
+                .chain(&f.force.y)
+                .chain(&f.force.theta)
+                .all(|v| *v == 0.0),
+            "force with the gap open at u = {:?}",
+            d.u
+        );
+        d.step();
+    }
+    assert!(d.u.x[1] - d.u.x[0] > -5e-4, "the test closed the gap");
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(32))]
+
+    /// Internal forces sum to zero (equal and opposite) for any displacement, and vanish at
+    /// zero displacement.
+    #[test]
+    fn internal_forces_are_equal_and_opposite_and_zero_at_rest(seed in 0u64..1000, amp in 1e-9..1e-6f64) {
+        let a = assembly();
+        let mut d = Dynamics::new(&a, &[], undamped()).expect("dynamics");
+        let rest = forces::compute(&d);
+        prop_assert!(rest.force.x.iter().chain(&rest.force.y).chain(&rest.force.theta).all(|v| *v == 0.0));
+        displace(&mut d, amp, seed);
+        let f = forces::compute(&d);
+        let scale = SPRINGS.kn_n_per_m * amp * d.mass_kg.len() as f64;
+        let sum = |v: &[f64]| v.iter().sum::<f64>();
+        prop_assert!(sum(&f.force.x).abs() <= 1e-12 * scale);
+        prop_assert!(sum(&f.force.y).abs() <= 1e-12 * scale);
+    }
+}
