@@ -201,3 +201,101 @@ proptest! {
         prop_assert!(sum(&f.force.y).abs() <= 1e-12 * scale);
     }
 }
+
+fn contact_law() -> FrictionalContact {
+    FrictionalContact {
+        kn_n_per_m: SPRINGS.kn_n_per_m,
+        ks_n_per_m: SPRINGS.ks_n_per_m,
+        friction: 0.5,
+        gap_m: 0.0,
+    }
+}
+
+#[test]
+fn the_cell_grid_finds_exactly_the_pairs_a_brute_force_search_finds() {
+    for seed in 0..20u64 {
+        let n = 300;
+        let (fx, fy, fr) = (field(n, seed), field(n, seed + 100), field(n, seed + 200));
+        let positions: Vec<[f64; 2]> = (0..n).map(|k| [0.02 * fx[k], 0.01 * fy[k]]).collect();
+        let radius: Vec<f64> = fr.iter().map(|r| 4e-4 + 2e-4 * r).collect();
+        let margin = 1e-4;
+        let grid = fracfit_dem::explicit::contacts::near_pairs(&positions, &radius, margin);
+        let mut brute = Vec::new();
+        for i in 0..n {
+            for j in i + 1..n {
+                let d =
+                    (positions[j][0] - positions[i][0]).hypot(positions[j][1] - positions[i][1]);
+                if d - radius[i] - radius[j] < margin {
+                    brute.push((i, j));
+                }
+            }
+        }
+        assert_eq!(grid, brute, "seed {seed}");
+        assert!(!brute.is_empty());
+    }
+}
+
+#[test]
+fn a_particle_flung_at_high_speed_bounces_off_another_without_tunnelling() {
+    // A 0.5 mm particle at 200 m/s at a 5 mm one at rest; no damping, frictional contact.
+    let mut particles = Particles::default();
+    particles.push(0.0, 0.0, 5e-3);
+    particles.push(-2e-2, 1e-4, 5e-4);
+    let a = Assembly {
+        particles,
+        bonds: Vec::new(),
+        thickness_m: 0.05,
+    };
+    let settings = ExplicitSettings {
+        contact: Some(contact_law()),
+        ..undamped()
+    };
+    let mut d = Dynamics::new(&a, &[], settings).expect("dynamics");
+    d.v.x[1] = 200.0;
+    let contact_distance = 5.5e-3;
+    let mut closest = f64::MAX;
+    let e0 = 0.5 * d.mass_kg[1] * 200.0 * 200.0;
+    for _ in 0..20_000 {
+        d.step();
+        let dx = (a.particles.x_m[1] + d.u.x[1]) - (a.particles.x_m[0] + d.u.x[0]);
+        let dy = (a.particles.y_m[1] + d.u.y[1]) - (a.particles.y_m[0] + d.u.y[0]);
+        closest = closest.min(dx.hypot(dy));
+    }
+    let penetration = contact_distance - closest;
+    println!(
+        "flung at 200 m/s: dt {:.2e} s (critical {:.2e}), deepest overlap {:.1} % of the small radius, \
+         kinetic after / before {:.3}, {} grid rebuilds",
+        d.last_dt_s,
+        d.dt_s,
+        100.0 * penetration / 5e-4,
+        d.energy.kinetic_j / e0,
+        d.detector.rebuilds
+    );
+    assert!(penetration > 0.0, "they never touched");
+    assert!(
+        penetration < 0.5 * 5e-4,
+        "overlap {penetration} m: it went through"
+    );
+    assert!(
+        d.v.x[1] < 0.0,
+        "the small particle did not bounce back: v = {}",
+        d.v.x[1]
+    );
+    assert!(d.v.x[0] > 0.0, "the big one was not pushed");
+    // Without damping nothing may be gained; the penalty contact resolved in ~10 steps of a
+    // varying step loses some (reported).
+    let after = d.energy.mechanical_j() + d.energy.friction_j;
+    println!(
+        "energy after the bounce, with friction work: {:.3} of before",
+        after / e0
+    );
+    assert!(
+        after <= 1.02 * e0,
+        "energy grew in the bounce: {after} J against {e0} J"
+    );
+    let p = d.momentum();
+    assert!(
+        (p[0] - d.mass_kg[1] * 200.0).abs() < 1e-9 * d.mass_kg[1] * 200.0,
+        "momentum {p:?}"
+    );
+}

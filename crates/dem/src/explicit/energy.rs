@@ -46,6 +46,13 @@ pub fn account(d: &mut Dynamics<'_>, strain_j: f64, moved: super::integrate::Adv
         dissipated += e.dissipated_j(s);
         friction += crate::element::Element::friction_j(s);
     }
+    friction += d.detector.dropped_friction_j;
+    friction += d
+        .detector
+        .touches
+        .iter()
+        .map(|t| t.state.friction_j)
+        .sum::<f64>();
     d.energy = Energy {
         kinetic_j: moved.kinetic_j,
         strain_j,

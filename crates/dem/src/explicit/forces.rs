@@ -15,8 +15,10 @@ pub struct Forces {
     pub force: Dofs,
     /// The elements' new states.
     pub states: Vec<ElementState>,
-    /// Elastic energy stored in bonds and elements (J).
+    /// Elastic energy stored in bonds, elements and contacts (J).
     pub strain_j: f64,
+    /// The detected contacts' new law states, in the detector's order.
+    pub touch_states: Vec<crate::contact::ContactState>,
 }
 
 /// One spring's contribution: particles, generalised force on them, energy.
@@ -59,10 +61,44 @@ pub fn compute(d: &Dynamics<'_>) -> Forces {
             ((e.i, e.j, f, r.stored_j), next)
         })
         .collect();
+    let touches: Vec<(Contribution, crate::contact::ContactState)> = match d.settings.contact {
+        None => Vec::new(),
+        Some(law) => d
+            .detector
+            .touches
+            .par_iter()
+            .map(|t| {
+                let (pi, pj) = (
+                    super::contacts::position(d, t.i),
+                    super::contacts::position(d, t.j),
+                );
+                let Some(g) =
+                    BondGeometry::new(pi, pj, particles.radius_m[t.i], particles.radius_m[t.j])
+                else {
+                    return ((t.i, t.j, [0.0; 6], 0.0), t.state);
+                };
+                // Current geometry: the gap is the centre distance minus the radii.
+                let gap = g.length_m - g.radius_i_m - g.radius_j_m;
+                let (r, next) = law.response(gap, t.shear_m, t.state);
+                (
+                    (
+                        t.i,
+                        t.j,
+                        on_particles(&g, r.normal_n, r.shear_n),
+                        r.stored_j,
+                    ),
+                    next,
+                )
+            })
+            .collect(),
+    };
     let n = particles.len();
     let mut force = Dofs::zeros(n);
     let mut strain_j = 0.0;
-    let all = bonds.iter().chain(elements.iter().map(|(c, _)| c));
+    let all = bonds
+        .iter()
+        .chain(elements.iter().map(|(c, _)| c))
+        .chain(touches.iter().map(|(c, _)| c));
     for (i, j, f, stored) in all {
         force.x[*i] += f[0];
         force.y[*i] += f[1];
@@ -76,5 +112,6 @@ pub fn compute(d: &Dynamics<'_>) -> Forces {
         force,
         states: elements.into_iter().map(|(_, s)| s).collect(),
         strain_j,
+        touch_states: touches.into_iter().map(|(_, s)| s).collect(),
     }
 }

@@ -16,7 +16,7 @@ pub struct Advanced {
 
 /// Advances velocities and displacements by one step under `force`.
 pub fn advance(d: &mut Dynamics<'_>, force: &Dofs) -> Advanced {
-    let dt = d.dt_s;
+    let dt = d.last_dt_s;
     let alpha = d.settings.local_damping;
     let zeta = d.settings.viscous_ratio;
     let mut removed_j = 0.0;

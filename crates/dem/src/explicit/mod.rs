@@ -4,9 +4,10 @@
 //! central-difference update), [`timestep`] (the critical step from the stiffest spring and the
 //! lightest particle) and [`energy`] (kinetic, strain, damage, friction and damping work).
 //!
-//! This is the core only: contact detection, servo-controlled loading and the specimen runs
-//! are not built yet (issue 4 stays open).
+//! [`contacts`] finds new contacts on a cell grid. Servo-controlled loading and the specimen
+//! runs are not built yet (issue 4 stays open).
 
+pub mod contacts;
 pub mod energy;
 pub mod forces;
 pub mod integrate;
@@ -31,6 +32,11 @@ pub struct ExplicitSettings {
     pub density_kg_m3: f64,
     /// Mass scaling for quasi-static runs (–, 1 for none); reported by whoever uses it.
     pub density_scale: f64,
+    /// The law of contacts found automatically between unlinked particles (none: no search).
+    pub contact: Option<crate::contact::FrictionalContact>,
+    /// Largest fraction of the smallest radius a particle may travel in one step (–): the
+    /// step shrinks below the critical one for fast particles, so nothing tunnels.
+    pub max_travel: f64,
 }
 
 impl Default for ExplicitSettings {
@@ -41,6 +47,8 @@ impl Default for ExplicitSettings {
             safety: 0.8,
             density_kg_m3: 2400.0,
             density_scale: 1.0,
+            contact: None,
+            max_travel: 0.1,
         }
     }
 }
@@ -62,6 +70,10 @@ impl ExplicitSettings {
         }
         require_positive("explicit.density_kg_m3", self.density_kg_m3)?;
         require_positive("explicit.density_scale", self.density_scale)?;
+        require_positive("explicit.max_travel", self.max_travel)?;
+        if let Some(c) = &self.contact {
+            c.validate("explicit.contact")?;
+        }
         Ok(())
     }
 }
@@ -123,8 +135,12 @@ pub struct Dynamics<'a> {
     /// Critical damping constant 2√(k·m) of each particle's translation and rotation
     /// (N·s/m, N·m·s), for viscous damping.
     pub critical_damping: Vec<[f64; 2]>,
-    /// The time step (s).
+    /// The critical time step times the safety factor (s).
     pub dt_s: f64,
+    /// The step actually taken last (s): smaller than `dt_s` when a particle is fast.
+    pub last_dt_s: f64,
+    /// Contact detection.
+    pub detector: contacts::Detector,
     /// Steps taken.
     pub steps: usize,
     /// Energy account.
@@ -165,6 +181,8 @@ impl<'a> Dynamics<'a> {
             fixed: vec![[false; 3]; n],
             critical_damping: Vec::new(),
             dt_s: 0.0,
+            last_dt_s: 0.0,
+            detector: contacts::Detector::default(),
             steps: 0,
             energy: Energy::default(),
         };
@@ -180,14 +198,28 @@ impl<'a> Dynamics<'a> {
             })
             .collect();
         d.dt_s = timestep::critical(&d, &stiffness) * settings.safety;
+        d.last_dt_s = d.dt_s;
+        d.detector.linked = assembly
+            .bonds
+            .iter()
+            .map(|b| (b.i.min(b.j), b.i.max(b.j)))
+            .chain(elements.iter().map(|e| (e.i.min(e.j), e.i.max(e.j))))
+            .collect();
+        contacts::refresh(&mut d);
         Ok(d)
     }
 
-    /// One step: forces at the current displacement, damping, update, energy.
+    /// One step: contacts, forces at the current displacement, damping, update, energy.
     pub fn step(&mut self) {
+        contacts::refresh(self);
+        self.last_dt_s = timestep::limited(self);
         let f = forces::compute(self);
         let moved = integrate::advance(self, &f.force);
         self.states = f.states;
+        for (t, s) in self.detector.touches.iter_mut().zip(&f.touch_states) {
+            t.state = *s;
+        }
+        contacts::accumulate_shear(self);
         energy::account(self, f.strain_j, moved);
         self.steps += 1;
     }

@@ -20,6 +20,14 @@ pub fn particle_stiffness(d: &Dynamics<'_>) -> Vec<[f64; 2]> {
         let (kn, ks) = e.nominal_stiffness();
         add(e.i, e.j, kn, ks);
     }
+    // With contact detection on, every particle may touch something: count one contact's
+    // springs on each, so a free particle's step is bounded by the contact it will make.
+    if let Some(c) = d.settings.contact {
+        for (p, kp) in k.iter_mut().enumerate() {
+            kp[0] += c.kn_n_per_m + c.ks_n_per_m;
+            kp[1] += c.ks_n_per_m * radius[p] * radius[p];
+        }
+    }
     k
 }
 
@@ -36,4 +44,27 @@ pub fn critical(d: &Dynamics<'_>, stiffness: &[[f64; 2]]) -> f64 {
         })
         .flatten()
         .fold(f64::INFINITY, f64::min)
+}
+
+/// The step to take now: the critical one, or less when the fastest particle would travel
+/// more than `max_travel` of the smallest radius.
+pub fn limited(d: &Dynamics<'_>) -> f64 {
+    let v_max =
+        d.v.x
+            .iter()
+            .zip(&d.v.y)
+            .map(|(a, b)| a.hypot(*b))
+            .fold(0.0, f64::max);
+    let r_min = d
+        .assembly
+        .particles
+        .radius_m
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+    if v_max > 0.0 {
+        d.dt_s.min(d.settings.max_travel * r_min / v_max)
+    } else {
+        d.dt_s
+    }
 }
