@@ -114,6 +114,22 @@ fn work(store: &Store, pool: &Pool, handle: &Handle) {
     }
 }
 
+/// Runs a job body; a panic in it fails the job with the panic's message instead of killing
+/// the worker thread and leaving the job `running` until the next restart.
+fn guarded(body: impl FnOnce() -> Outcome) -> Outcome {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(body)).unwrap_or_else(|panic| {
+        let why = panic
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| panic.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "no message".into());
+        tracing::error!(panic = %why, "a job body panicked");
+        Outcome::Failed(format!(
+            "internal error: the run panicked ({why}); it is logged"
+        ))
+    })
+}
+
 /// How a job body ended.
 enum Outcome {
     Done(serde_json::Value),
@@ -127,10 +143,10 @@ fn run(store: &Store, pool: &Pool, handle: &Handle, job: &Job) {
     tracing::info!("started");
     let cancel = Arc::new(AtomicBool::new(false));
     pool.register(job.id, Arc::clone(&cancel));
-    let outcome = match job.kind {
+    let outcome = guarded(|| match job.kind {
         JobKind::Calibration => calibration(store, handle, job, &cancel),
         JobKind::Simulation => simulation(store, handle, job),
-    };
+    });
     pool.unregister(job.id);
     let user_cancel = handle
         .block_on(store.cancel_requested(job.id))
@@ -254,5 +270,23 @@ fn simulation(store: &Store, handle: &Handle, job: &Job) -> Outcome {
     match simulate(&scene, &mut progress) {
         Ok(sim) => Outcome::Done(serde_json::to_value(&sim.summary).unwrap_or_default()),
         Err(e) => Outcome::Failed(e.to_string()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{Outcome, guarded};
+
+    #[test]
+    fn regression_a_panicking_job_body_killed_its_worker_and_left_the_job_running() {
+        let out = guarded(|| panic!("index out of bounds"));
+        match out {
+            Outcome::Failed(why) => assert!(why.contains("index out of bounds"), "{why}"),
+            _ => panic!("a panic must fail the job"),
+        }
+        assert!(matches!(
+            guarded(|| Outcome::Done(serde_json::json!(1))),
+            Outcome::Done(_)
+        ));
     }
 }
