@@ -21,15 +21,8 @@ fn assembly() -> Assembly {
 
 /// A deterministic pseudo-random field in [−1, 1).
 fn field(n: usize, seed: u64) -> Vec<f64> {
-    let mut s = seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1;
-    (0..n)
-        .map(|_| {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            (s >> 11) as f64 / (1u64 << 52) as f64 - 1.0
-        })
-        .collect()
+    let mut rng = fracfit_calib::halton::Rng::new(seed);
+    (0..n).map(|_| 2.0 * rng.uniform() - 1.0).collect()
 }
 
 fn undamped() -> ExplicitSettings {

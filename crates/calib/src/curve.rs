@@ -4,6 +4,7 @@
 //! headers such as `CMOD (mm)`, `Force (kN)`, `Load [N]`, `Time (s)`. JSON:
 //! `{ "cmod_mm": [...], "force_n": [...] }` (or `force_kn`). Every error names where.
 
+use fracfit_specimen::simulate::area;
 use serde::{Deserialize, Serialize};
 
 /// Fewest points a curve may have.
@@ -220,7 +221,12 @@ impl MeasuredCurve {
             final_cmod_mm: self.cmod_mm[n - 1],
             final_force_n: self.force_n[n - 1],
             tail_start,
-            area_n_mm: trapezoid(&self.cmod_mm, &self.force_n),
+            area_n_mm: area(
+                self.cmod_mm
+                    .iter()
+                    .copied()
+                    .zip(self.force_n.iter().copied()),
+            ),
         }
     }
 
@@ -232,14 +238,6 @@ impl MeasuredCurve {
             .map(|(&c, &f)| [c, f])
             .collect()
     }
-}
-
-/// ∫y dx by trapezoids.
-pub fn trapezoid(x: &[f64], y: &[f64]) -> f64 {
-    x.windows(2)
-        .zip(y.windows(2))
-        .map(|(x, y)| 0.5 * (y[0] + y[1]) * (x[1] - x[0]))
-        .sum()
 }
 
 /// Raw rows before cleaning: the file line of each (for errors), CMOD (mm), force (N).

@@ -6,7 +6,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::curve::{MeasuredCurve, trapezoid};
+use fracfit_specimen::simulate::area;
+
+use crate::curve::MeasuredCurve;
 
 /// How the residual vector is formed.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -115,15 +117,12 @@ impl Residuals {
 
     /// ∫F dCMOD of a simulated curve up to the last measured CMOD (N·mm).
     pub fn area_of(&self, simulated: &[[f64; 2]]) -> f64 {
-        let mut x: Vec<f64> = simulated
-            .iter()
-            .map(|p| p[0])
-            .take_while(|&c| c < self.final_cmod_mm)
-            .collect();
-        let mut y: Vec<f64> = simulated[..x.len()].iter().map(|p| p[1]).collect();
-        x.push(self.final_cmod_mm);
-        y.push(interpolate(simulated, self.final_cmod_mm));
-        trapezoid(&x, &y)
+        let end = [
+            self.final_cmod_mm,
+            interpolate(simulated, self.final_cmod_mm),
+        ];
+        let before = simulated.iter().take_while(|p| p[0] < self.final_cmod_mm);
+        area(before.chain(std::iter::once(&end)).map(|p| (p[0], p[1])))
     }
 }
 

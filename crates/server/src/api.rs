@@ -421,16 +421,16 @@ fn accepted(job: Job) -> Response {
     r
 }
 
-fn json_body<T: serde::de::DeserializeOwned>(body: &[u8]) -> Result<T, Problem> {
-    let mut de = serde_json::Deserializer::from_slice(body);
-    serde_path_to_error_free(&mut de)
-}
-
-/// Deserializes naming the failing field as best serde_json can (line, column, message).
-fn serde_path_to_error_free<T: serde::de::DeserializeOwned>(
-    de: &mut serde_json::Deserializer<serde_json::de::SliceRead<'_>>,
+/// A JSON request body: 415 unless `application/json`, 413 past the limit, and 422 naming
+/// the failing field as best serde_json can (its message quotes the field in backticks).
+fn json_request<T: serde::de::DeserializeOwned>(
+    app: &AppState,
+    headers: &HeaderMap,
+    body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
 ) -> Result<T, Problem> {
-    T::deserialize(de).map_err(|e| {
+    require_content_type(headers, &["application/json"])?;
+    let body = body_bytes(body, app.limits.max_body_bytes)?;
+    serde_json::from_slice(&body).map_err(|e| {
         let msg = e.to_string();
         let field = msg
             .split('`')
@@ -446,9 +446,7 @@ pub async fn submit_calibration(
     headers: HeaderMap,
     body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
 ) -> Result<Response, Problem> {
-    require_content_type(&headers, &["application/json"])?;
-    let body = body_bytes(body, app.limits.max_body_bytes)?;
-    let request: CalibrationRequest = json_body(&body)?;
+    let request: CalibrationRequest = json_request(&app, &headers, body)?;
     request.plan(app.limits.max_particles)?;
     if app.store.experiment(request.experiment_id).await?.is_none() {
         return Err(Problem::field(
@@ -472,9 +470,7 @@ pub async fn submit_simulation(
     headers: HeaderMap,
     body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
 ) -> Result<Response, Problem> {
-    require_content_type(&headers, &["application/json"])?;
-    let body = body_bytes(body, app.limits.max_body_bytes)?;
-    let request: SimulationRequest = json_body(&body)?;
+    let request: SimulationRequest = json_request(&app, &headers, body)?;
     request
         .scene
         .resolve(&request.set, app.limits.max_particles)?;

@@ -286,6 +286,33 @@ pub fn rigid_contact(springs: SpringStiffness, friction: f64) -> FrictionalConta
     }
 }
 
+/// The packing must resolve the notch (R ≤ its width) and put at least 10 particles across
+/// the ligament; both specimens check this.
+pub fn check_resolution(
+    radius_mm: f64,
+    notch_width_mm: f64,
+    ligament_mm: f64,
+) -> Result<(), SceneError> {
+    if radius_mm > notch_width_mm {
+        return Err(SceneError::field(
+            "packing.radius_mm",
+            format!(
+                "{radius_mm} mm is larger than the notch width ({notch_width_mm} mm) allows: the \
+                 notch would not be resolved; use R ≤ notch width"
+            ),
+        ));
+    }
+    if radius_mm > ligament_mm / 20.0 {
+        return Err(SceneError::field(
+            "packing.radius_mm",
+            format!(
+                "{radius_mm} mm leaves fewer than 10 particles across the {ligament_mm} mm ligament"
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// Index of the particle among the first `count` nearest to (x, y) satisfying `accept`.
 pub fn nearest(
     particles: &Particles,

@@ -15,8 +15,8 @@ use fracfit_dem::error::require_positive;
 use fracfit_dem::{Assembly, Constraints};
 
 use crate::build::{
-    CrackLine, Growth, Model, Plan, RigidDisk, WorkRule, bond_packing, fix_rotations_without_shear,
-    fracture_inputs, gauge_pair, nearest, rigid_contact, seat,
+    CrackLine, Growth, Model, Plan, RigidDisk, WorkRule, bond_packing, check_resolution,
+    fix_rotations_without_shear, fracture_inputs, gauge_pair, nearest, rigid_contact, seat,
 };
 use crate::packing::{Rect, fill_region_anchored};
 use crate::scene::{DctGeometry, Scene, SceneError, mm};
@@ -75,26 +75,7 @@ pub fn validate(g: &DctGeometry, radius_mm: f64) -> Result<(), SceneError> {
             "the holes must lie inside the specimen",
         ));
     }
-    if radius_mm > g.notch_width_mm {
-        return Err(SceneError::field(
-            "packing.radius_mm",
-            format!(
-                "{radius_mm} mm is larger than the notch width ({} mm) allows: the notch would \
-                 not be resolved; use R ≤ notch width",
-                g.notch_width_mm
-            ),
-        ));
-    }
-    let ligament = g.w_mm - g.notch_length_mm;
-    if radius_mm > ligament / 20.0 {
-        return Err(SceneError::field(
-            "packing.radius_mm",
-            format!(
-                "{radius_mm} mm leaves fewer than 10 particles across the {ligament} mm ligament"
-            ),
-        ));
-    }
-    Ok(())
+    check_resolution(radius_mm, g.notch_width_mm, g.w_mm - g.notch_length_mm)
 }
 
 /// Builds the DC(T) model.

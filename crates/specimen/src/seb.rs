@@ -14,8 +14,8 @@ use fracfit_dem::error::require_positive;
 use fracfit_dem::{Assembly, Constraints};
 
 use crate::build::{
-    CrackLine, Growth, Model, Plan, RigidDisk, WorkRule, bond_packing, fix_rotations_without_shear,
-    fracture_inputs, gauge_pair, nearest, rigid_contact, seat,
+    CrackLine, Growth, Model, Plan, RigidDisk, WorkRule, bond_packing, check_resolution,
+    fix_rotations_without_shear, fracture_inputs, gauge_pair, nearest, rigid_contact, seat,
 };
 use crate::packing::{Rect, fill_region_anchored};
 use crate::scene::{Scene, SceneError, SebGeometry, mm};
@@ -54,25 +54,7 @@ pub fn validate(g: &SebGeometry, radius_mm: f64) -> Result<(), SceneError> {
             format!("must lie in (0, span/2), got {h}"),
         ));
     }
-    if radius_mm > g.notch_width_mm {
-        return Err(SceneError::field(
-            "packing.radius_mm",
-            format!(
-                "{radius_mm} mm is larger than the notch width ({} mm) allows: use R ≤ notch width",
-                g.notch_width_mm
-            ),
-        ));
-    }
-    let ligament = g.depth_mm - g.notch_depth_mm;
-    if radius_mm > ligament / 20.0 {
-        return Err(SceneError::field(
-            "packing.radius_mm",
-            format!(
-                "{radius_mm} mm leaves fewer than 10 particles across the {ligament} mm ligament"
-            ),
-        ));
-    }
-    Ok(())
+    check_resolution(radius_mm, g.notch_width_mm, g.depth_mm - g.notch_depth_mm)
 }
 
 /// Builds the SE(B) model.

@@ -141,6 +141,8 @@ pub struct Dynamics<'a> {
     pub last_dt_s: f64,
     /// Contact detection.
     pub detector: contacts::Detector,
+    /// The smallest particle radius (m): sets the search margin and the travel limit.
+    pub min_radius_m: f64,
     /// Steps taken.
     pub steps: usize,
     /// Energy account.
@@ -183,6 +185,12 @@ impl<'a> Dynamics<'a> {
             dt_s: 0.0,
             last_dt_s: 0.0,
             detector: contacts::Detector::default(),
+            min_radius_m: assembly
+                .particles
+                .radius_m
+                .iter()
+                .copied()
+                .fold(f64::INFINITY, f64::min),
             steps: 0,
             energy: Energy::default(),
         };

@@ -55,15 +55,8 @@ pub fn limited(d: &Dynamics<'_>) -> f64 {
             .zip(&d.v.y)
             .map(|(a, b)| a.hypot(*b))
             .fold(0.0, f64::max);
-    let r_min = d
-        .assembly
-        .particles
-        .radius_m
-        .iter()
-        .copied()
-        .fold(f64::INFINITY, f64::min);
     if v_max > 0.0 {
-        d.dt_s.min(d.settings.max_travel * r_min / v_max)
+        d.dt_s.min(d.settings.max_travel * d.min_radius_m / v_max)
     } else {
         d.dt_s
     }
