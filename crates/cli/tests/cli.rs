@@ -217,3 +217,69 @@ fn bench_quick_json_has_the_documented_keys_and_a_small_reduced_error() {
             <= 0.1
     );
 }
+
+#[test]
+fn calibrate_json_has_the_documented_keys_and_the_plot_overlays_two_curves() {
+    let plot = std::env::temp_dir().join(format!("fracfit-fit-{}.svg", std::process::id()));
+    let svg_arg = plot.to_string_lossy().to_string();
+    let (scene, data) = (
+        example("dct_homogeneous.json"),
+        example("dct_synthetic_lab.tsv"),
+    );
+    let out = fracfit(&[
+        "calibrate",
+        "--scene",
+        &scene,
+        "--data",
+        &data,
+        "--set",
+        "packing.radius_mm=1.5",
+        "--json",
+        "--quiet",
+        "--plot",
+        &svg_arg,
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    for key in [
+        "parameters",
+        "correlation",
+        "rms_error_pct_of_peak",
+        "peak_force_error_pct",
+        "evaluations",
+        "wall_s",
+        "converged",
+        "warnings",
+        "curve_fit",
+        "curve_measured",
+    ] {
+        assert!(v.get(key).is_some(), "missing key {key}");
+    }
+    for p in ["strength_mpa", "fracture_energy_j_m2"] {
+        for k in ["value", "std_error", "lower", "upper"] {
+            assert!(
+                v["parameters"][p][k].is_number(),
+                "parameters.{p}.{k}: {}",
+                v["parameters"]
+            );
+        }
+    }
+    assert_eq!(v["converged"], true);
+    let text = std::fs::read_to_string(&plot).expect("plot written");
+    assert_eq!(text.matches("<polyline").count(), 2, "measured and fitted");
+    let bad = fracfit(&[
+        "calibrate",
+        "--scene",
+        &scene,
+        "--data",
+        &data,
+        "--fit",
+        "toughness",
+    ]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("fit"));
+}
