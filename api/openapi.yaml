@@ -194,7 +194,7 @@ components:
     SceneRef:
       description: A scene object (see the README's scene fields) or a bundled example's name
       oneOf:
-        - { type: string, enum: [dct_homogeneous, seb_gregoire2013] }
+        - { type: string, enum: [dct_homogeneous, seb_gregoire2013, dct_heterogeneous_case1, dct_heterogeneous_case2, dct_heterogeneous_case3] }
         - { type: object }
     CalibrationRequest:
       type: object
@@ -235,7 +235,7 @@ components:
         experiment_id: { type: [integer, 'null'] }
         cancel_requested: { type: boolean }
         progress: { type: [object, 'null'], description: "Calibration: start, iteration, evaluations, best_cost, best_parameters, elapsed_s. Simulation: step, fraction, cmod_mm, force_n" }
-        result: { type: [object, 'null'], description: "Calibration: parameters {value, std_error, lower, upper}, correlation, rms_error_pct_of_peak, peak_force_error_pct, evaluations, wall_s, converged, warnings, curve_fit, curve_measured. Simulation: the forward-run summary" }
+        result: { type: [object, 'null'], description: "Calibration: parameters {value, std_error, lower, upper}, correlation, rms_error_pct_of_peak, peak_force_error_pct, evaluations, wall_s, converged, warnings, curve_fit, curve_measured. Simulation: the forward-run summary (curve, energies, bonds_by_phase, phases for a heterogeneous scene, crack statistics: failed_by_phase, main crack length, tortuosity, branches, microcracks)" }
         error: { type: [string, 'null'] }
         spec: { type: object, description: The request as accepted }
         links: { type: object }

@@ -62,7 +62,7 @@ fn clean_twin(case: &Case) -> MeasuredCurve {
 
 /// The initial guess: strength 35% high, Gf 35% low.
 fn guess(truth: &Scene) -> Scene {
-    let mut g = *truth;
+    let mut g = truth.clone();
     g.material.strength_mpa *= 1.35;
     g.material.fracture_energy_j_m2 *= 0.65;
     g

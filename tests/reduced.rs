@@ -183,3 +183,74 @@ fn regression_reduced_level_diverged_with_sliding_pins_at_low_poisson_ratio() {
         ))
     ));
 }
+
+/// A weak inclusion (a weak, brittle "aggregate" disk: 0.1 MPa, 0.3 J/m² of radius 4.5 mm centred 9 mm off the
+/// crack line, 12.5 mm ahead of the notch tip) lies outside the starting band of 3 mm: the
+/// reduced level must notice its bonds nearing their strength, grow there, and then match
+/// the full level.
+#[test]
+fn a_weak_inclusion_off_the_ligament_makes_the_region_grow_and_the_result_matches_full() {
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
+    let path = dir.join("weak_inclusion.png");
+    let (w, h) = (290u32, 300u32);
+    image::RgbImage::from_fn(w, h, |px, py| {
+        let x = -35.0 + (f64::from(px) + 0.5) * 0.5;
+        let y = 75.0 - (f64::from(py) + 0.5) * 0.5;
+        let grey = if (x - 40.0).hypot(y - 9.0) < 4.5 {
+            230
+        } else {
+            90
+        };
+        image::Rgb([grey, grey, grey])
+    })
+    .save(&path)
+    .expect("save");
+    let mastic = r#"{"youngs_modulus_gpa": 11.4, "poisson_ratio": 0.2, "strength_mpa": 2.31, "fracture_energy_j_m2": 300.0}"#;
+    let weak = r#"{"youngs_modulus_gpa": 11.4, "poisson_ratio": 0.2, "strength_mpa": 0.1, "fracture_energy_j_m2": 0.3}"#;
+    let micro = format!(
+        r#"microstructure={{"phases": {{"aggregate": {weak}, "mastic": {mastic}, "interface": {mastic}}}, "image": {{"path": "{}"}}}}"#,
+        path.display()
+    );
+    let set = [
+        "packing.radius_mm=1.5",
+        "fracture_region=everywhere",
+        "loading.max_cmod_mm=0.12",
+        micro.as_str(),
+    ];
+    let run = |level: &str| {
+        let mut all: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+        all.push(format!("solver.level={level}"));
+        all.push("solver.max_step_mm=0.005".into());
+        let scene = Scene::parse(&example("dct_homogeneous.json"), &all).expect("scene");
+        simulate(&scene, &mut |_| {}).expect("run")
+    };
+    let full = run("full");
+    let reduced = run("reduced");
+    let off_band = |sim: &fracfit_specimen::simulate::Simulation| {
+        sim.crack_events
+            .iter()
+            .filter(|e| e.y_mm.abs() > 3.0 && e.phase.name() == "aggregate")
+            .count()
+    };
+    let (r, f) = (&reduced.summary, &full.summary);
+    let (rms, _) = curve_difference_pct(&f.curve, &r.curve);
+    println!(
+        "weak inclusion, R = 1.5 mm: {} rounds, {} of {} bonds cohesive, worst condensed \
+         utilisation {:?}; inclusion bonds failed: reduced {}, full {}; RMS {rms:.3} % of peak",
+        r.growth_rounds,
+        r.cohesive_bonds,
+        f.cohesive_bonds,
+        r.max_utilisation_outside,
+        off_band(&reduced),
+        off_band(&full)
+    );
+    // Failures outside the band in the reduced run prove that growth made those bonds cohesive.
+    assert!(
+        off_band(&full) > 0,
+        "the inclusion did not break in the full run"
+    );
+    assert!(r.growth_rounds > 1, "the region did not grow");
+    assert_eq!(off_band(&reduced), off_band(&full));
+    assert!(r.max_utilisation_outside.is_some_and(|u| u <= 0.8));
+    assert!(rms <= 1.0, "curves differ by {rms} % RMS of peak");
+}

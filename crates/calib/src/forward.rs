@@ -50,7 +50,7 @@ impl SceneForward {
     /// taken (at 50 the linear interpolation between steps biased a twin fit's strength by
     /// 0.23%, at 100 by 0.08%).
     pub fn new(scene: &Scene, final_cmod_mm: f64) -> Self {
-        let mut scene = *scene;
+        let mut scene = scene.clone();
         scene.loading.max_cmod_mm = final_cmod_mm;
         scene.solver.max_step_mm = scene
             .solver

@@ -76,8 +76,21 @@ impl Param {
         matches!(self, Self::KinkOpeningRatio | Self::KinkForceRatio)
     }
 
-    /// The value in a scene, in the key's unit.
+    /// The value in a scene, in the key's unit. In a heterogeneous scene strength, Gf and E
+    /// are the mastic's and stand for a global scale on all three phases.
     pub fn get(self, scene: &Scene) -> f64 {
+        if let Some(mastic) = scene.microstructure.as_ref().map(|m| &m.phases.mastic) {
+            match self {
+                Self::Strength => return mastic.strength_mpa,
+                Self::FractureEnergy => return mastic.fracture_energy_j_m2,
+                Self::YoungsModulus => {
+                    return mastic
+                        .youngs_modulus_gpa
+                        .unwrap_or(scene.material.youngs_modulus_gpa);
+                }
+                _ => {}
+            }
+        }
         let m = &scene.material;
         match self {
             Self::Strength => m.strength_mpa,
@@ -88,8 +101,23 @@ impl Param {
         }
     }
 
-    /// Sets the value in a scene.
+    /// Sets the value in a scene. In a heterogeneous scene strength, Gf and E scale all
+    /// three phases by the mastic's change, keeping their ratios (Table 5: 2.85 : 1 : 0.91).
     pub fn set(self, scene: &mut Scene, value: f64) {
+        let old = self.get(scene);
+        if let Some(micro) = scene.microstructure.as_mut()
+            && !self.is_ratio()
+        {
+            let factor = if old > 0.0 { value / old } else { 1.0 };
+            for (_, p) in micro.phases.named_mut() {
+                match self {
+                    Self::Strength => p.strength_mpa *= factor,
+                    Self::FractureEnergy => p.fracture_energy_j_m2 *= factor,
+                    _ => p.youngs_modulus_gpa = p.youngs_modulus_gpa.map(|e| e * factor),
+                }
+            }
+            return;
+        }
         let m = &mut scene.material;
         match self {
             Self::Strength => m.strength_mpa = value,
@@ -301,10 +329,34 @@ impl Space {
 
     /// A scene with the values of `u` set.
     pub fn apply(&self, scene: &Scene, u: &[f64]) -> Scene {
-        let mut s = *scene;
+        let mut s = scene.clone();
         for (spec, v) in self.specs.iter().zip(self.values(u)) {
             spec.param.set(&mut s, v);
         }
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_heterogeneous_scene_scales_all_phases_and_keeps_their_ratios() {
+        let text = include_str!("../../../examples/dct_heterogeneous_case2.json");
+        let mut scene = Scene::parse(text, &[]).expect("scene");
+        assert_eq!(Param::Strength.get(&scene), 2.31);
+        Param::Strength.set(&mut scene, 2.31 * 1.2);
+        Param::FractureEnergy.set(&mut scene, 150.0);
+        Param::YoungsModulus.set(&mut scene, 22.8);
+        let p = &scene.microstructure.as_ref().expect("phases").phases;
+        assert!((p.aggregate.strength_mpa - 6.59 * 1.2).abs() < 1e-12);
+        assert!((p.interface.strength_mpa - 2.11 * 1.2).abs() < 1e-12);
+        assert!((p.aggregate.strength_mpa / p.mastic.strength_mpa - 6.59 / 2.31).abs() < 1e-12);
+        assert!((p.aggregate.fracture_energy_j_m2 - 427.5).abs() < 1e-9);
+        assert_eq!(p.aggregate.youngs_modulus_gpa, Some(113.6));
+        // The homogeneous material is left alone.
+        assert_eq!(scene.material.strength_mpa, 3.56);
+        scene.validate().expect("still valid");
     }
 }

@@ -21,7 +21,7 @@ pub struct TwinOptions {
 
 /// Simulates `scene` (its values are the truth) and adds noise.
 pub fn twin_curve(scene: &Scene, options: &TwinOptions) -> Result<MeasuredCurve, CalibError> {
-    let mut s = *scene;
+    let mut s = scene.clone();
     s.solver.max_step_mm = s.solver.max_step_mm.min(options.max_step_mm);
     let sim = simulate(&s, &mut |_| {}).map_err(|e| CalibError::Forward(e.to_string()))?;
     noisy(&sim.summary.curve, options.relative_noise, options.seed)

@@ -1,14 +1,15 @@
 //! `fracfit simulate SCENE.json`: a forward run of a DC(T) or SE(B) scene.
 
 use std::io::{IsTerminal, Write};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::Context;
 use clap::Args;
 use fracfit_dem::quasi_static::Progress;
 use fracfit_specimen::Scene;
-use fracfit_specimen::simulate::{Summary, simulate};
+use fracfit_specimen::microstructure::picture::Picture;
+use fracfit_specimen::simulate::{Simulation, Summary, simulate};
 
 use crate::plot::{Series, svg};
 
@@ -33,6 +34,21 @@ pub struct SimulateArgs {
     /// Draw force against CMOD and against load-point displacement as SVG.
     #[arg(long, value_name = "FILE.svg")]
     pub plot: Option<PathBuf>,
+    /// Write every bond failure (CMOD, force, position, phase, mode) and the crack
+    /// statistics as JSON.
+    #[arg(long, value_name = "FILE.json")]
+    pub crack_out: Option<PathBuf>,
+    /// Draw the phases and the failed bonds at the end (PNG or SVG, by the extension).
+    #[arg(long, value_name = "FILE.png|svg")]
+    pub picture: Option<PathBuf>,
+    /// Also draw the picture at these CMODs (mm), as FILE-cmod0.500mm.png etc.
+    #[arg(
+        long,
+        value_name = "MM,MM,…",
+        value_delimiter = ',',
+        requires = "picture"
+    )]
+    pub picture_at_cmod_mm: Vec<f64>,
     /// No progress on stderr.
     #[arg(long)]
     pub quiet: bool,
@@ -42,7 +58,17 @@ pub struct SimulateArgs {
 pub fn load_scene(path: &PathBuf, set: &[String]) -> anyhow::Result<Scene> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("cannot read the scene file {}", path.display()))?;
-    Ok(Scene::parse(&text, set)?)
+    let mut scene = Scene::parse(&text, set)?;
+    // A picture's path is relative to the scene file.
+    if let Some(image) = scene.microstructure.as_mut().and_then(|m| m.image.as_mut()) {
+        let p = PathBuf::from(&image.path);
+        if p.is_relative()
+            && let Some(dir) = path.parent()
+        {
+            image.path = dir.join(p).display().to_string();
+        }
+    }
+    Ok(scene)
 }
 
 /// Runs the command.
@@ -95,10 +121,61 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
     if let Some(path) = &args.plot {
         write_plot(path, &sim.summary)?;
     }
+    if let Some(path) = &args.crack_out {
+        let doc = serde_json::json!({
+            "crack": sim.summary.crack,
+            "events": sim.crack_events,
+        });
+        std::fs::write(path, serde_json::to_string_pretty(&doc)?)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    if let Some(path) = &args.picture {
+        write_pictures(path, &args.picture_at_cmod_mm, &sim)?;
+    }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&sim.summary)?);
     } else {
         print_table(&sim.summary);
+    }
+    Ok(())
+}
+
+fn write_pictures(path: &Path, at_cmod_mm: &[f64], sim: &Simulation) -> anyhow::Result<()> {
+    let s = &sim.summary;
+    let mut shots = vec![(path.to_path_buf(), s.final_cmod_mm)];
+    for &c in at_cmod_mm {
+        if !(c.is_finite() && c >= 0.0) {
+            anyhow::bail!("--picture-at-cmod-mm: {c} is not a CMOD ≥ 0 mm");
+        }
+        let stem = path
+            .file_stem()
+            .and_then(|x| x.to_str())
+            .unwrap_or("picture");
+        let ext = path.extension().and_then(|x| x.to_str()).unwrap_or("png");
+        shots.push((path.with_file_name(format!("{stem}-cmod{c:.3}mm.{ext}")), c));
+    }
+    for (file, cmod_mm) in shots {
+        let failed = sim
+            .crack_events
+            .iter()
+            .filter(|e| e.cmod_mm <= cmod_mm)
+            .count();
+        let title = format!(
+            "{} {} — CMOD {cmod_mm:.3} mm, {failed} failed bonds (red tension, blue shear)",
+            s.specimen.to_uppercase(),
+            if s.phases.is_some() {
+                "heterogeneous"
+            } else {
+                "homogeneous"
+            },
+        );
+        Picture {
+            model: &sim.model,
+            events: &sim.crack_events,
+            up_to_cmod_mm: cmod_mm,
+            title: &title,
+        }
+        .write(&file)?;
     }
     Ok(())
 }
@@ -152,7 +229,55 @@ fn print_table(s: &Summary) {
             "bonds (cohesive)",
             format!("{} ({})", s.bonds, s.cohesive_bonds),
         ),
+        (
+            "bonds by phase",
+            s.bonds_by_phase
+                .iter()
+                .map(|(k, v)| format!("{k} {v}"))
+                .collect::<Vec<_>>()
+                .join(", "),
+        ),
+        (
+            "particles by phase",
+            s.phases.map_or("homogeneous".into(), |p| {
+                format!(
+                    "aggregate {}, mastic {}, void {} (+{} detached), {} aggregates",
+                    p.aggregate_particles,
+                    p.mastic_particles,
+                    p.void_particles,
+                    p.detached_particles,
+                    p.aggregates
+                )
+            }),
+        ),
         ("failed bonds", s.failed_bonds.to_string()),
+        (
+            "failed by phase",
+            s.crack
+                .failed_by_phase
+                .iter()
+                .map(|(k, v)| format!("{k} {v}"))
+                .collect::<Vec<_>>()
+                .join(", "),
+        ),
+        (
+            "main crack",
+            format!(
+                "{} bonds, {:.1} mm over {:.1} mm, tortuosity {:.3}, {} branches",
+                s.crack.main_crack_bonds,
+                s.crack.main_crack_length_mm,
+                s.crack.main_crack_extent_mm,
+                s.crack.tortuosity,
+                s.crack.branches
+            ),
+        ),
+        (
+            "microcracks / tension / shear",
+            format!(
+                "{} / {} / {}",
+                s.crack.microcracks, s.crack.failed_tension, s.crack.failed_shear
+            ),
+        ),
         ("peak force", format!("{:.1} N", s.peak_force_n)),
         ("CMOD at peak", format!("{:.4} mm", s.cmod_at_peak_mm)),
         (

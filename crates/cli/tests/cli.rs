@@ -166,6 +166,67 @@ fn simulate_json_has_the_documented_keys_and_writes_the_curve() {
 }
 
 #[test]
+fn simulate_heterogeneous_writes_the_crack_events_and_pictures_at_the_end_and_at_a_cmod() {
+    let dir = std::env::temp_dir().join(format!("fracfit-crack-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let crack = dir.join("crack.json");
+    let picture = dir.join("phases.svg");
+    let scene = example("dct_heterogeneous_case2.json");
+    let out = fracfit(&[
+        "simulate",
+        &scene,
+        "--set",
+        "packing.radius_mm=1.5",
+        "--set",
+        "loading.max_cmod_mm=1.0",
+        "--crack-out",
+        &crack.to_string_lossy(),
+        "--picture",
+        &picture.to_string_lossy(),
+        "--picture-at-cmod-mm",
+        "0.5",
+        "--quiet",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        table.contains("bonds by phase") && table.contains("interface"),
+        "{table}"
+    );
+    assert!(table.contains("tortuosity"), "{table}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&crack).expect("crack file")).expect("JSON");
+    let events = v["events"].as_array().expect("events");
+    assert!(!events.is_empty(), "no bond failed by CMOD 1 mm");
+    for key in [
+        "cmod_mm",
+        "force_n",
+        "x_mm",
+        "y_mm",
+        "phase",
+        "mode",
+        "main_crack",
+    ] {
+        assert!(!events[0][key].is_null(), "event lacks {key}");
+    }
+    assert!(v["crack"]["tortuosity"].as_f64().is_some());
+    let end = std::fs::read_to_string(&picture).expect("picture");
+    let early = std::fs::read_to_string(dir.join("phases-cmod0.500mm.svg")).expect("picture");
+    let faces = |s: &str| s.matches("<line").count();
+    assert_eq!(faces(&end), events.len());
+    let by_half: usize = events
+        .iter()
+        .filter(|e| e["cmod_mm"].as_f64().is_some_and(|c| c <= 0.5))
+        .count();
+    assert_eq!(faces(&early), by_half);
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
 fn simulate_bad_scene_names_the_field() {
     let scene = example("dct_homogeneous.json");
     let out = fracfit(&["simulate", &scene, "--solver", "sideways"]);

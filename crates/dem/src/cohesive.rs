@@ -31,6 +31,9 @@ pub struct CohesiveState {
     pub damage: BondState,
     /// Crack-face contact, used once the bond has failed.
     pub contact: ContactState,
+    /// Share of the sliding term (ks/kn)·δs² in δe² when the bond failed: 0 pure opening,
+    /// 1 pure sliding (tension or shear mode).
+    pub shear_share_at_failure: f64,
 }
 
 impl CohesiveBond {
@@ -77,6 +80,10 @@ impl CohesiveBond {
         };
         let mut next = CohesiveState { damage, ..state };
         if self.law.is_failed(damage) {
+            if !self.law.is_failed(state.damage) && opening > 0.0 {
+                let slide = self.ks_n_per_m / kn * shear_m * shear_m;
+                next.shear_share_at_failure = (slide / (opening * opening)).min(1.0);
+            }
             let (r, c) = self
                 .face_contact()
                 .response(normal_m, shear_m, state.contact);

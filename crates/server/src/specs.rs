@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::problem::Problem;
 
 /// Bundled scenes a request may name instead of sending one.
-pub const EXAMPLES: [(&str, &str); 2] = [
+pub const EXAMPLES: [(&str, &str); 5] = [
     (
         "dct_homogeneous",
         include_str!("../../../examples/dct_homogeneous.json"),
@@ -18,6 +18,18 @@ pub const EXAMPLES: [(&str, &str); 2] = [
     (
         "seb_gregoire2013",
         include_str!("../../../examples/seb_gregoire2013.json"),
+    ),
+    (
+        "dct_heterogeneous_case1",
+        include_str!("../../../examples/dct_heterogeneous_case1.json"),
+    ),
+    (
+        "dct_heterogeneous_case2",
+        include_str!("../../../examples/dct_heterogeneous_case2.json"),
+    ),
+    (
+        "dct_heterogeneous_case3",
+        include_str!("../../../examples/dct_heterogeneous_case3.json"),
     ),
 ];
 
@@ -55,6 +67,18 @@ impl SceneRef {
     /// The parsed scene with overrides, within a particle budget.
     pub fn resolve(&self, set: &[String], max_particles: f64) -> Result<Scene, Problem> {
         let scene = Scene::parse(&self.text()?, set)?;
+        if scene
+            .microstructure
+            .as_ref()
+            .is_some_and(|m| m.image.is_some())
+        {
+            // The service does not open files named by a client on its own disk.
+            return Err(Problem::field(
+                "scene.microstructure.image.path",
+                "this service does not read pictures from its disk; use a generated \
+                 microstructure (`microstructure.generated`) or run `fracfit simulate` locally",
+            ));
+        }
         let estimate = estimated_particles(&scene);
         if estimate > max_particles {
             return Err(Problem::field(

@@ -564,6 +564,19 @@ async fn malformed_requests_get_the_right_4xx_problem_and_change_nothing() {
         ),
         bad(
             post.clone(),
+            "/v1/simulations",
+            "application/json",
+            json!({
+                "scene": "dct_heterogeneous_case2",
+                "set": ["microstructure.generated=null", "microstructure.image={\"path\": \"/etc/passwd\"}"]
+            })
+            .to_string()
+            .into_bytes(),
+            422,
+            Some("scene.microstructure.image.path"),
+        ),
+        bad(
+            post.clone(),
             "/v1/calibrations/77/cancel",
             "application/json",
             Vec::new(),

@@ -1,7 +1,7 @@
 //! What the DC(T) and SE(B) builders share: the crack line, the notch, bond classification,
 //! rigid bodies seated on the specimen, and the finished model.
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 
 use fracfit_dem::constraints::{Component, GroupId};
 use fracfit_dem::contact::FrictionalContact;
@@ -11,7 +11,8 @@ use fracfit_dem::quasi_static::GaugeTerm;
 use fracfit_dem::{Assembly, Bond, Constraints, DemError, Particles, SpringStiffness};
 
 use crate::fracture::FractureInputs;
-use crate::packing::{Arrangement, CONTACT_TOLERANCE, LINE_SPACING, touching_pairs};
+use crate::microstructure::{self, BondPhase, Phase, PhaseCounts, PhaseSpec};
+use crate::packing::{Arrangement, CONTACT_TOLERANCE, LINE_SPACING, Rect, touching_pairs};
 use crate::scene::{FractureRegion, Scene, SceneError, mm};
 
 /// The straight crack path: the line where `normal`-coordinate = `offset_m`, notched from
@@ -89,6 +90,189 @@ pub struct Bonds {
     pub watched: Vec<(usize, usize, SpringStiffness, f64)>,
     /// Largest bond strength (N).
     pub max_strength_n: f64,
+    /// Phase of each cohesive element.
+    pub cohesive_phase: Vec<BondPhase>,
+    /// Bonds (elastic and cohesive) per phase.
+    pub counts: BTreeMap<BondPhase, usize>,
+}
+
+/// The bond rules of a packing: one material, or one per bond phase.
+#[derive(Debug, Clone)]
+pub enum BondRules {
+    /// Every bond the same.
+    Homogeneous(FractureInputs),
+    /// By the phases of the two particles.
+    Phased {
+        /// Phase of each particle.
+        phases: Vec<Phase>,
+        /// Aggregate–aggregate, mastic–mastic, interface.
+        rules: Box<[FractureInputs; 3]>,
+    },
+}
+
+impl BondRules {
+    /// The phase and rule of the bond between particles `i` and `j`.
+    pub fn pick(&self, i: usize, j: usize) -> (BondPhase, &FractureInputs) {
+        match self {
+            BondRules::Homogeneous(r) => (BondPhase::Homogeneous, r),
+            BondRules::Phased { phases, rules } => {
+                let phase = BondPhase::between(phases[i], phases[j]);
+                let k = match phase {
+                    BondPhase::Aggregate => 0,
+                    BondPhase::Interface => 2,
+                    _ => 1,
+                };
+                (phase, &rules[k])
+            }
+        }
+    }
+
+    /// The rule of the matrix (the homogeneous material or the mastic): it sets the springs
+    /// of the pins and rollers.
+    pub fn reference(&self) -> &FractureInputs {
+        match self {
+            BondRules::Homogeneous(r) => r,
+            BondRules::Phased { rules, .. } => &rules[1],
+        }
+    }
+
+    fn all(&self) -> &[FractureInputs] {
+        match self {
+            BondRules::Homogeneous(r) => std::slice::from_ref(r),
+            BondRules::Phased { rules, .. } => &rules[..],
+        }
+    }
+
+    /// The particles' phases (empty for a homogeneous packing).
+    pub fn into_phases(self) -> Vec<Phase> {
+        match self {
+            BondRules::Phased { phases, .. } => phases,
+            BondRules::Homogeneous(_) => Vec::new(),
+        }
+    }
+
+    /// True when no rule has a shear spring (ν at the packing's limit).
+    pub fn shearless(&self) -> bool {
+        self.all().iter().all(|r| r.springs.ks_n_per_m == 0.0)
+    }
+}
+
+/// A packing ready to bond: the particles left after voids, the bond rules, and the phase
+/// counts of a heterogeneous scene.
+#[derive(Debug, Clone)]
+pub struct Prepared {
+    /// The particles.
+    pub particles: Particles,
+    /// Bond rules.
+    pub rules: BondRules,
+    /// Phase counts (heterogeneous scenes).
+    pub counts: Option<PhaseCounts>,
+}
+
+/// Assigns phases to a packing filling `bounds` (heterogeneous scenes), removes the voids and
+/// whatever they cut off from the specimen, and makes the bond rules.
+pub fn prepare(
+    scene: &Scene,
+    particles: Particles,
+    bounds: Rect,
+    thickness_m: f64,
+) -> Result<Prepared, SceneError> {
+    let Some(spec) = &scene.microstructure else {
+        return Ok(Prepared {
+            particles,
+            rules: BondRules::Homogeneous(fracture_inputs(scene, thickness_m)?),
+            counts: None,
+        });
+    };
+    let map = microstructure::assign(spec, &particles, bounds)?;
+    let solid: Vec<usize> = (0..particles.len())
+        .filter(|&k| map.phase[k] != Phase::Void)
+        .collect();
+    let solid_particles = subset(&particles, &solid);
+    let kept = largest_component(&solid_particles);
+    let keep: Vec<usize> = kept.iter().map(|&k| solid[k]).collect();
+    let phases: Vec<Phase> = keep.iter().map(|&k| map.phase[k]).collect();
+    let count = |p: Phase| phases.iter().filter(|q| **q == p).count();
+    let counts = PhaseCounts {
+        aggregate_particles: count(Phase::Aggregate),
+        mastic_particles: count(Phase::Mastic),
+        void_particles: particles.len() - solid.len(),
+        detached_particles: solid.len() - keep.len(),
+        aggregates: map.aggregates,
+    };
+    let elastic = spec.elastic(scene.plane, thickness_m)?;
+    let p = &spec.phases;
+    let rule = |k: usize, phase: &PhaseSpec| phase_inputs(scene, phase, elastic[k], thickness_m);
+    Ok(Prepared {
+        particles: subset(&particles, &keep),
+        rules: BondRules::Phased {
+            phases,
+            rules: Box::new([
+                rule(0, &p.aggregate),
+                rule(1, &p.mastic),
+                rule(2, &p.interface),
+            ]),
+        },
+        counts: Some(counts),
+    })
+}
+
+fn subset(particles: &Particles, keep: &[usize]) -> Particles {
+    Particles {
+        x_m: keep.iter().map(|&k| particles.x_m[k]).collect(),
+        y_m: keep.iter().map(|&k| particles.y_m[k]).collect(),
+        radius_m: keep.iter().map(|&k| particles.radius_m[k]).collect(),
+    }
+}
+
+/// Indices of the largest set of particles connected through touching pairs.
+fn largest_component(particles: &Particles) -> Vec<usize> {
+    let n = particles.len();
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn root(parent: &mut [usize], mut k: usize) -> usize {
+        while parent[k] != k {
+            parent[k] = parent[parent[k]];
+            k = parent[k];
+        }
+        k
+    }
+    for (i, j) in touching_pairs(particles, CONTACT_TOLERANCE) {
+        let (a, b) = (root(&mut parent, i), root(&mut parent, j));
+        if a != b {
+            parent[a.max(b)] = a.min(b);
+        }
+    }
+    let roots: Vec<usize> = (0..n).map(|k| root(&mut parent, k)).collect();
+    let mut size = vec![0usize; n];
+    for &r in &roots {
+        size[r] += 1;
+    }
+    let Some(best) = (0..n).max_by_key(|&r| (size[r], std::cmp::Reverse(r))) else {
+        return Vec::new();
+    };
+    (0..n).filter(|&k| roots[k] == best).collect()
+}
+
+/// The micro ↔ macro rule's inputs of one phase.
+fn phase_inputs(
+    scene: &Scene,
+    phase: &PhaseSpec,
+    (elastic, springs): (fracfit_dem::ElasticProperties, SpringStiffness),
+    thickness_m: f64,
+) -> FractureInputs {
+    FractureInputs {
+        elastic,
+        plane: scene.plane,
+        strength_pa: phase.strength_mpa * 1e6,
+        fracture_energy_j_m2: phase.fracture_energy_j_m2,
+        softening: scene
+            .material
+            .softening_of(phase.softening.unwrap_or(scene.material.softening)),
+        friction: scene.material.friction,
+        radius_m: mm(scene.packing.radius_mm),
+        thickness_m,
+        springs,
+    }
 }
 
 /// How the work to failure W of a cohesive bond is chosen.
@@ -128,7 +312,7 @@ pub struct Plan<'g> {
 pub fn bond_packing(
     particles: &Particles,
     crack: &CrackLine,
-    rule: &FractureInputs,
+    rules: &BondRules,
     plan: &Plan<'_>,
 ) -> Result<Bonds, SceneError> {
     let Plan {
@@ -137,12 +321,15 @@ pub fn bond_packing(
         work_rule,
         growth,
     } = *plan;
-    let max_strength_n = rule.max_bond_strength_n(arrangement, crack.normal);
+    let max_strength = |r: &FractureInputs| r.max_bond_strength_n(arrangement, crack.normal);
+    let max_strength_n = rules.all().iter().map(max_strength).fold(0.0, f64::max);
     let mut out = Bonds {
         elastic: Vec::new(),
         cohesive: Vec::new(),
         watched: Vec::new(),
         max_strength_n,
+        cohesive_phase: Vec::new(),
+        counts: BTreeMap::new(),
     };
     let pairs = touching_pairs(particles, CONTACT_TOLERANCE);
     let kinds: Vec<(Kind, bool)> = pairs
@@ -175,50 +362,49 @@ pub fn bond_packing(
         })
         .collect();
     let crossing = kinds.iter().filter(|k| k.1).count();
-    let work_j = match (region, work_rule) {
+    let work_j = |r: &FractureInputs| match (region, work_rule) {
         (FractureRegion::Ligament, WorkRule::ShareLigament) if crossing > 0 => {
-            rule.fracture_energy_j_m2 * rule.thickness_m * crack.ligament_m() / crossing as f64
+            r.fracture_energy_j_m2 * r.thickness_m * crack.ligament_m() / crossing as f64
         }
-        _ => rule.work_to_failure_j(arrangement, crack.normal),
+        _ => r.work_to_failure_j(arrangement, crack.normal),
     };
     for (&(i, j), &(kind, _)) in pairs.iter().zip(&kinds) {
-        let (xi, yi, xj, yj) = (
-            particles.x_m[i],
-            particles.y_m[i],
-            particles.x_m[j],
-            particles.y_m[j],
-        );
+        let (phase, rule) = rules.pick(i, j);
+        if kind != Kind::Cut {
+            *out.counts.entry(phase).or_default() += 1;
+        }
+        let elastic = Bond {
+            i,
+            j,
+            springs: rule.springs,
+        };
         match kind {
             Kind::Cut => {}
             Kind::Watched => {
-                out.watched.push((i, j, rule.springs, max_strength_n));
-                out.elastic.push(Bond {
-                    i,
-                    j,
-                    springs: rule.springs,
-                });
+                out.watched.push((i, j, rule.springs, max_strength(rule)));
+                out.elastic.push(elastic);
             }
-            Kind::Elastic => out.elastic.push(Bond {
-                i,
-                j,
-                springs: rule.springs,
-            }),
+            Kind::Elastic => out.elastic.push(elastic),
             Kind::Cohesive => {
                 let strength_n = match region {
                     FractureRegion::Ligament => {
-                        let (dx, dy) = (xj - xi, yj - yi);
+                        let (dx, dy) = (
+                            particles.x_m[j] - particles.x_m[i],
+                            particles.y_m[j] - particles.y_m[i],
+                        );
                         let cos = (dx * crack.normal[0] + dy * crack.normal[1]) / dx.hypot(dy);
                         rule.bond_strength_n(cos)
                     }
-                    FractureRegion::Everywhere => max_strength_n,
+                    FractureRegion::Everywhere => max_strength(rule),
                 };
-                let bond = rule.bond(strength_n, work_j)?;
+                let bond = rule.bond(strength_n, work_j(rule))?;
                 out.cohesive.push(Element::between(
                     particles,
                     i,
                     j,
                     ElementLaw::Cohesive(bond),
                 )?);
+                out.cohesive_phase.push(phase);
             }
         }
     }
@@ -358,6 +544,14 @@ pub struct Model {
     pub arrangement: Arrangement,
     /// Elastic bonds that could fail (growing region), with springs and strength (N).
     pub watched: Vec<(usize, usize, SpringStiffness, f64)>,
+    /// Phase of each specimen particle (empty for a homogeneous scene).
+    pub particle_phase: Vec<Phase>,
+    /// Phase of each cohesive element (the first `cohesive_bonds` elements).
+    pub cohesive_phase: Vec<BondPhase>,
+    /// Bonds per phase.
+    pub bond_counts: BTreeMap<BondPhase, usize>,
+    /// Particle counts per phase (heterogeneous scenes).
+    pub phase_counts: Option<PhaseCounts>,
 }
 
 /// The micro ↔ macro rule's inputs from a scene, for thickness `thickness_m`.
@@ -380,10 +574,10 @@ pub fn fracture_inputs(scene: &Scene, thickness_m: f64) -> Result<FractureInputs
 /// nothing and are fixed to keep the matrix regular.
 pub fn fix_rotations_without_shear(
     constraints: &mut Constraints,
-    springs: SpringStiffness,
+    rules: &BondRules,
     count: usize,
 ) -> Result<(), DemError> {
-    if springs.ks_n_per_m == 0.0 {
+    if rules.shearless() {
         for k in 0..count {
             constraints.prescribe(k, Component::Theta, 0.0)?;
         }

@@ -16,7 +16,7 @@ use fracfit_dem::{Assembly, Constraints};
 
 use crate::build::{
     CrackLine, Growth, Model, Plan, RigidDisk, WorkRule, bond_packing, check_resolution,
-    fix_rotations_without_shear, fracture_inputs, gauge_pair, nearest, rigid_contact, seat,
+    fix_rotations_without_shear, gauge_pair, nearest, prepare, rigid_contact, seat,
 };
 use crate::packing::{Rect, fill_region_anchored};
 use crate::scene::{DctGeometry, Scene, SceneError, mm};
@@ -109,16 +109,17 @@ pub fn build(scene: &Scene, growth: Option<&Growth>, g: &DctGeometry) -> Result<
         y_max_m: big_r,
     };
     let anchor = crack.anchor(arrangement, radius, crack.tip_m);
-    let mut particles = fill_region_anchored(arrangement, radius, bounds, anchor, inside)?;
-    let rule = fracture_inputs(scene, t)?;
-    let springs = rule.springs;
+    let packed = fill_region_anchored(arrangement, radius, bounds, anchor, inside)?;
+    let prepared = prepare(scene, packed, bounds, t)?;
+    let mut particles = prepared.particles;
+    let springs = prepared.rules.reference().springs;
     let plan = Plan {
         region: scene.fracture_region,
         arrangement,
         work_rule: WorkRule::ShareLigament,
         growth,
     };
-    let bonds = bond_packing(&particles, &crack, &rule, &plan)?;
+    let bonds = bond_packing(&particles, &crack, &prepared.rules, &plan)?;
     let count = particles.len();
     let gauge_at = |sign: f64| {
         nearest(
@@ -161,7 +162,7 @@ pub fn build(scene: &Scene, growth: Option<&Growth>, g: &DctGeometry) -> Result<
             constraints.prescribe(pin, Component::Theta, 0.0)?;
         }
     }
-    fix_rotations_without_shear(&mut constraints, springs, count)?;
+    fix_rotations_without_shear(&mut constraints, &prepared.rules, count)?;
     let gauge = gauge_pair(top_gauge, bottom_gauge, Component::Uy);
     let bonds_total = bonds.elastic.len() + cohesive_bonds;
     Ok(Model {
@@ -182,5 +183,9 @@ pub fn build(scene: &Scene, growth: Option<&Growth>, g: &DctGeometry) -> Result<
         max_strength_n: bonds.max_strength_n,
         arrangement,
         watched: bonds.watched,
+        particle_phase: prepared.rules.into_phases(),
+        cohesive_phase: bonds.cohesive_phase,
+        bond_counts: bonds.counts,
+        phase_counts: prepared.counts,
     })
 }

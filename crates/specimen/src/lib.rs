@@ -4,6 +4,7 @@
 //! - [`packing`]: horizontal and vertical triangular arrangements (seed Fig. 4), filling a
 //!   rectangle or any region given by a predicate, bonded at the initial contact distance;
 //! - [`fracture`]: the micro ↔ macro rule for bond strength and work to failure;
+//! - [`microstructure`]: aggregate, mastic, interface and voids, crack statistics, pictures;
 //! - [`build`], [`dct`], [`seb`]: the DC(T) (ASTM D7313) and SE(B) models;
 //! - [`simulate`]: a forward run and its summary;
 //! - [`validation`]: uniform axial compression (Tables 1–2), the cantilever (Tables 3–4) and the
@@ -12,7 +13,9 @@
 pub mod build;
 pub mod dct;
 pub mod fracture;
+pub mod microstructure;
 pub mod packing;
+pub mod rng;
 pub mod scene;
 pub mod seb;
 pub mod simulate;

@@ -8,6 +8,7 @@ use fracfit_dem::{ElasticProperties, Plane};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
+use crate::microstructure::MicrostructureSpec;
 use crate::packing::Arrangement;
 
 /// A scene error, naming the field.
@@ -251,7 +252,12 @@ impl Default for MaterialSpec {
 impl MaterialSpec {
     /// The bond law's softening shape.
     pub fn softening(&self) -> Softening {
-        match self.softening {
+        self.softening_of(self.softening)
+    }
+
+    /// The bond law of softening `name`, with this material's kink.
+    pub fn softening_of(&self, name: SofteningName) -> Softening {
+        match name {
             SofteningName::Linear => Softening::Linear,
             SofteningName::Bilinear => Softening::Bilinear {
                 kink_opening_ratio: self.softening_kink.opening_ratio,
@@ -375,7 +381,7 @@ impl Default for SolverSpec {
 }
 
 /// A whole scene.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct Scene {
     /// The specimen and its geometry.
@@ -392,6 +398,9 @@ pub struct Scene {
     pub loading: LoadingSpec,
     /// Solver.
     pub solver: SolverSpec,
+    /// Heterogeneous microstructure: phases per particle; absent, `material` is everywhere.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub microstructure: Option<MicrostructureSpec>,
 }
 
 impl Scene {
@@ -489,6 +498,9 @@ impl Scene {
                 "solver.max_iterations",
                 "must be at least 1",
             ));
+        }
+        if let Some(m) = &self.microstructure {
+            m.validate(self.plane)?;
         }
         match &self.specimen {
             SpecimenSpec::Dct(g) => crate::dct::validate(g, self.packing.radius_mm),

@@ -15,7 +15,7 @@ use fracfit_dem::{Assembly, Constraints};
 
 use crate::build::{
     CrackLine, Growth, Model, Plan, RigidDisk, WorkRule, bond_packing, check_resolution,
-    fix_rotations_without_shear, fracture_inputs, gauge_pair, nearest, rigid_contact, seat,
+    fix_rotations_without_shear, gauge_pair, nearest, prepare, rigid_contact, seat,
 };
 use crate::packing::{Rect, fill_region_anchored};
 use crate::scene::{Scene, SceneError, SebGeometry, mm};
@@ -85,16 +85,17 @@ pub fn build(scene: &Scene, growth: Option<&Growth>, g: &SebGeometry) -> Result<
         y_max_m: depth,
     };
     let anchor = crack.anchor(arrangement, radius, radius);
-    let mut particles = fill_region_anchored(arrangement, radius, bounds, anchor, inside)?;
-    let rule = fracture_inputs(scene, t)?;
-    let springs = rule.springs;
+    let packed = fill_region_anchored(arrangement, radius, bounds, anchor, inside)?;
+    let prepared = prepare(scene, packed, bounds, t)?;
+    let mut particles = prepared.particles;
+    let springs = prepared.rules.reference().springs;
     let plan = Plan {
         region: scene.fracture_region,
         arrangement,
         work_rule: WorkRule::ShareLigament,
         growth,
     };
-    let bonds = bond_packing(&particles, &crack, &rule, &plan)?;
+    let bonds = bond_packing(&particles, &crack, &prepared.rules, &plan)?;
     let count = particles.len();
     let half = g
         .cmod_gauge_half_distance_mm
@@ -157,7 +158,7 @@ pub fn build(scene: &Scene, growth: Option<&Growth>, g: &SebGeometry) -> Result<
     constraints.prescribe(nose_index, Component::Ux, 0.0)?;
     constraints.prescribe(nose_index, Component::Theta, 0.0)?;
     constraints.tie_scaled(nose_index, Component::Uy, load_group, -1.0)?;
-    fix_rotations_without_shear(&mut constraints, springs, count)?;
+    fix_rotations_without_shear(&mut constraints, &prepared.rules, count)?;
     let gauge = gauge_pair(right, left, Component::Ux);
     let bonds_total = bonds.elastic.len() + cohesive_bonds;
     Ok(Model {
@@ -178,5 +179,9 @@ pub fn build(scene: &Scene, growth: Option<&Growth>, g: &SebGeometry) -> Result<
         max_strength_n: bonds.max_strength_n,
         arrangement,
         watched: bonds.watched,
+        particle_phase: prepared.rules.into_phases(),
+        cohesive_phase: bonds.cohesive_phase,
+        bond_counts: bonds.counts,
+        phase_counts: prepared.counts,
     })
 }

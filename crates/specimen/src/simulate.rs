@@ -11,6 +11,8 @@ use fracfit_dem::reduced;
 use serde::Serialize;
 
 use crate::build::{Growth, Model};
+use crate::microstructure::PhaseCounts;
+use crate::microstructure::crack::{self, CrackEvent, CrackSummary};
 
 use crate::scene::{Scene, SceneError, SolverLevel, SpecimenSpec, mm};
 /// Progress after each step (re-exported for callers that do not depend on `dem`).
@@ -72,6 +74,13 @@ pub struct Summary {
     pub bonds: usize,
     /// Cohesive bonds.
     pub cohesive_bonds: usize,
+    /// Bonds per phase (`"homogeneous"`, or `"aggregate"`, `"mastic"`, `"interface"`).
+    pub bonds_by_phase: std::collections::BTreeMap<String, usize>,
+    /// Particles per phase, voids and aggregates placed (heterogeneous scenes).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub phases: Option<PhaseCounts>,
+    /// Crack statistics: failures per phase and mode, main crack, microcracks, tortuosity.
+    pub crack: CrackSummary,
     /// Failed bonds at the end.
     pub failed_bonds: usize,
     /// Unknowns solved for.
@@ -88,7 +97,7 @@ pub struct Summary {
     pub fracture_energy_astm_j_m2: f64,
     /// ∫P dΔ over the ligament area (J/m²): the external work per crack area.
     pub work_of_fracture_j_m2: f64,
-    /// The Gf given (J/m²).
+    /// The Gf given (J/m²): the material's, or the mastic's in a heterogeneous scene.
     pub input_fracture_energy_j_m2: f64,
     /// Largest relative energy imbalance over the steps.
     pub energy_balance_error: f64,
@@ -121,6 +130,10 @@ pub struct Simulation {
     pub summary: Summary,
     /// Every step's record.
     pub records: Vec<Record>,
+    /// Every bond failure.
+    pub crack_events: Vec<CrackEvent>,
+    /// The model that ran (for pictures).
+    pub model: Model,
 }
 
 /// Builds the model of a scene, every region bond cohesive.
@@ -160,6 +173,30 @@ struct CacheKey<'a> {
     poisson_ratio: f64,
     region: &'static str,
     growth: Option<(f64, &'a std::collections::BTreeSet<(usize, usize)>)>,
+    microstructure: Option<crate::microstructure::MicrostructureSpec>,
+}
+
+/// E (GPa) every stiffness of the scene is proportional to: the material's, or the mastic's.
+fn reference_modulus_gpa(scene: &Scene) -> f64 {
+    scene
+        .microstructure
+        .as_ref()
+        .and_then(|m| m.phases.mastic.youngs_modulus_gpa)
+        .unwrap_or(scene.material.youngs_modulus_gpa)
+}
+
+/// The microstructure as the operator sees it: strengths, energies and softening cleared,
+/// moduli relative to the mastic's.
+fn elastic_part(scene: &Scene) -> Option<crate::microstructure::MicrostructureSpec> {
+    let mut m = scene.microstructure.clone()?;
+    let e_ref = reference_modulus_gpa(scene);
+    for (_, p) in m.phases.named_mut() {
+        p.strength_mpa = 0.0;
+        p.fracture_energy_j_m2 = 0.0;
+        p.softening = None;
+        p.youngs_modulus_gpa = p.youngs_modulus_gpa.map(|e| e / e_ref);
+    }
+    Some(m)
 }
 
 impl CondensationCache {
@@ -174,6 +211,7 @@ impl CondensationCache {
             poisson_ratio: scene.material.poisson_ratio,
             region: scene.fracture_region.name(),
             growth: everywhere.then_some((growth.half_width_m, &growth.extra)),
+            microstructure: elastic_part(scene),
         };
         serde_json::to_string(&key).unwrap_or_default()
     }
@@ -185,7 +223,7 @@ impl CondensationCache {
         model: &Model,
     ) -> Result<Arc<reduced::Condensed>, DemError> {
         let key = Self::key(scene, growth);
-        let e_gpa = scene.material.youngs_modulus_gpa;
+        let e_gpa = reference_modulus_gpa(scene);
         if let Some((e_ref, c)) = self.entries.get(&key) {
             self.hits += 1;
             if *e_ref == e_gpa {
@@ -391,6 +429,7 @@ pub fn simulate_cached(
         _ => solve_full(scene, progress)?,
     };
     let records = run.records;
+    let (crack_events, crack) = crack::analyse(&model, &run.failures);
     let ligament_area_m2 = model.crack.ligament_m() * model.thickness_m;
     let peak = records
         .iter()
@@ -417,6 +456,13 @@ pub fn simulate_cached(
         particles: model.particles,
         bonds: model.bonds,
         cohesive_bonds: model.cohesive_bonds,
+        bonds_by_phase: model
+            .bond_counts
+            .iter()
+            .map(|(p, n)| (p.name().to_string(), *n))
+            .collect(),
+        phases: model.phase_counts,
+        crack,
         failed_bonds: last.failed_bonds,
         unknowns: run.unknowns,
         peak_force_n: peak.force_n,
@@ -425,7 +471,12 @@ pub fn simulate_cached(
         final_force_n: last.force_n,
         fracture_energy_astm_j_m2: astm,
         work_of_fracture_j_m2: last.external_work_j / ligament_area_m2,
-        input_fracture_energy_j_m2: scene.material.fracture_energy_j_m2,
+        input_fracture_energy_j_m2: scene
+            .microstructure
+            .as_ref()
+            .map_or(scene.material.fracture_energy_j_m2, |m| {
+                m.phases.mastic.fracture_energy_j_m2
+            }),
         energy_balance_error: records
             .iter()
             .map(Record::energy_balance_error)
@@ -456,5 +507,10 @@ pub fn simulate_cached(
             .map(|r| [1e3 * r.load_point_m, r.force_n])
             .collect(),
     };
-    Ok(Simulation { summary, records })
+    Ok(Simulation {
+        summary,
+        records,
+        crack_events,
+        model,
+    })
 }

@@ -154,6 +154,23 @@ pub struct Run {
     pub displacement: Vec<f64>,
     /// Unknowns solved for.
     pub unknowns: usize,
+    /// Every bond failure, in the order of the steps.
+    pub failures: Vec<Failure>,
+}
+
+/// A cohesive bond that failed in a step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Failure {
+    /// Index of the element.
+    pub element: usize,
+    /// Step (1-based, as in the records).
+    pub step: usize,
+    /// CMOD at the end of the step (m).
+    pub cmod_m: f64,
+    /// Force at the end of the step (N).
+    pub force_n: f64,
+    /// Sliding share of the effective opening at failure (0 tension … 1 shear).
+    pub shear_share: f64,
 }
 
 /// Progress after each step, for a caller that reports it.
@@ -375,6 +392,7 @@ pub fn drive(
     let mut h = settings.initial_step_m;
     let mut total_iterations = 0;
     let mut peak_n: f64 = 0.0;
+    let mut failures = Vec::new();
     let stop = loop {
         let last = records[records.len() - 1];
         if last.cmod_m >= settings.max_cmod_m * (1.0 - 1e-12) {
@@ -444,6 +462,13 @@ pub fn drive(
             continue;
         }
         level.committed(&out);
+        collect_failures(
+            elements,
+            (&track.states, &out.states),
+            &record,
+            &mut failures,
+            records.len(),
+        );
         if let Some(dof) = out.z.iter().position(|v| !v.is_finite()) {
             return Err(DemError::NonFinite { dof });
         }
@@ -482,7 +507,33 @@ pub fn drive(
             .unwrap_or_default(),
         states: track.states,
         unknowns: level.unknowns(),
+        failures,
     })
+}
+
+/// Appends the elements that failed between the committed states `before` and `after`.
+fn collect_failures(
+    elements: &[Element],
+    (before, after): (&[ElementState], &[ElementState]),
+    record: &Record,
+    out: &mut Vec<Failure>,
+    step: usize,
+) {
+    for (k, (e, (b, a))) in elements.iter().zip(before.iter().zip(after)).enumerate() {
+        if e.is_failed(a) && !e.is_failed(b) {
+            let shear_share = match a {
+                ElementState::Cohesive(s) => s.shear_share_at_failure,
+                ElementState::Contact(_) => 0.0,
+            };
+            out.push(Failure {
+                element: k,
+                step,
+                cmod_m: record.cmod_m,
+                force_n: record.force_n,
+                shear_share,
+            });
+        }
+    }
 }
 
 fn commit(elements: &[Element], out: &LevelOutput, last: &Record, at: Point) -> Record {

@@ -10,7 +10,9 @@ use fracfit_dem::constraints::Component;
 use fracfit_dem::quasi_static::{self, GaugeTerm, Settings};
 use fracfit_dem::{Assembly, Constraints};
 
-use crate::build::{CrackLine, Plan, WorkRule, bond_packing, fracture_inputs, gauge_pair, nearest};
+use crate::build::{
+    BondRules, CrackLine, Plan, WorkRule, bond_packing, fracture_inputs, gauge_pair, nearest,
+};
 use crate::packing::{Arrangement, LINE_SPACING, Lattice};
 use crate::scene::{FractureRegion, Scene, SceneError};
 use crate::simulate::SimulateError;
@@ -87,7 +89,7 @@ pub fn run_strip(
         work_rule: WorkRule::PerCrossing,
         growth: None,
     };
-    let bonds = bond_packing(&particles, &crack, &rule, &plan)?;
+    let bonds = bond_packing(&particles, &crack, &BondRules::Homogeneous(rule), &plan)?;
     let pull = if normal[0] != 0.0 {
         Component::Ux
     } else {
