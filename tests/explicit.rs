@@ -292,3 +292,66 @@ fn a_particle_flung_at_high_speed_bounces_off_another_without_tunnelling() {
         "momentum {p:?}"
     );
 }
+
+fn scene_at(name: &str, set: &[&str]) -> fracfit_specimen::Scene {
+    let path = format!("{}/../examples/{name}", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+    fracfit_specimen::Scene::parse(&text, &set).expect("scene")
+}
+
+/// Force of curve `c` at CMOD `x` (mm), linearly interpolated.
+fn force_at(c: &[[f64; 2]], x: f64) -> f64 {
+    let k = c
+        .iter()
+        .position(|p| p[0] >= x)
+        .unwrap_or(c.len() - 1)
+        .max(1);
+    let (a, b) = (c[k - 1], c[k]);
+    a[1] + (b[1] - a[1]) * (x - a[0]) / (b[0] - a[0])
+}
+
+/// The servo-controlled explicit DC(T) against the quasi-static one before the peak, at a
+/// CI-sized scale (R = 1.5 mm, CMOD to 0.08 mm); the acceptance-size runs are in the note.
+#[test]
+fn servo_controlled_explicit_dct_follows_the_quasi_static_curve_before_the_peak() {
+    let set = [
+        "packing.radius_mm=1.5",
+        "loading.max_cmod_mm=0.08",
+        "explicit.cmod_per_step_um=0.0015",
+    ];
+    let mut explicit = scene_at("dct_homogeneous.json", &set);
+    explicit.solver.level = fracfit_specimen::scene::SolverLevel::Explicit;
+    let mut full = explicit.clone();
+    full.solver.level = fracfit_specimen::scene::SolverLevel::Full;
+    let run = |s: &fracfit_specimen::Scene| {
+        fracfit_specimen::simulate::simulate(s, &mut |_| {})
+            .expect("run")
+            .summary
+    };
+    let (e, q) = (run(&explicit), run(&full));
+    let x = e.explicit.expect("explicit info");
+    let worst = [0.02, 0.04, 0.06, 0.08]
+        .iter()
+        .map(|&c| (force_at(&e.curve, c) / force_at(&q.curve, c) - 1.0).abs())
+        .fold(0.0, f64::max);
+    println!(
+        "explicit DC(T), R = 1.5 mm to CMOD 0.08 mm: {} steps of {:.3e} s, worst force difference \
+         {:.3} %, kinetic/strain {:.4} %, energy balance {:.3} %, damping {:.4} J of {:.4} J work",
+        x.time_steps,
+        x.dt_s,
+        100.0 * worst,
+        100.0 * x.kinetic_to_strain_max_pre_peak,
+        100.0 * x.energy_balance_error,
+        x.damping_j,
+        e.energy.external_work_j
+    );
+    assert_eq!(e.solver, "explicit");
+    assert!(
+        worst < 0.03,
+        "explicit differs by {worst} from quasi-static"
+    );
+    assert!(x.kinetic_to_strain_max_pre_peak < 0.01);
+    assert!(x.energy_balance_error < 0.02);
+    assert_eq!(e.time_steps, Some(x.time_steps));
+}

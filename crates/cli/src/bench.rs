@@ -1,7 +1,8 @@
 //! `fracfit bench`: every solver level on the homogeneous DC(T), speed against error.
 //!
-//! Errors are against the most faithful level that ran: the full quasi-static level (the
-//! explicit reference is not built yet, and the table says which reference it used).
+//! Errors are against the most faithful level that ran, and the table says which: the
+//! explicit reference where it ran (at R = 1.0 mm, to a CMOD past the peak: the errors are
+//! then over that range), else the full quasi-static level.
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -24,6 +25,10 @@ pub struct BenchArgs {
     /// Write the speed-against-error plot (SVG).
     #[arg(long, value_name = "FILE.svg")]
     pub plot: Option<PathBuf>,
+    /// Run the explicit reference at R = 1.0 mm to this CMOD (mm); default 0.5 without
+    /// `--quick` (about 5 minutes), none with it; 0 skips it.
+    #[arg(long, value_name = "MM")]
+    pub explicit_cmod_mm: Option<f64>,
 }
 
 /// One row of the table.
@@ -53,18 +58,17 @@ pub struct Row {
     pub reference: String,
 }
 
-fn run_level(radius_mm: f64, level: &str) -> anyhow::Result<Summary> {
+fn run_level(radius_mm: f64, level: &str, extra: &[String]) -> anyhow::Result<Summary> {
     let text = include_str!("../../../examples/dct_homogeneous.json");
-    let scene = Scene::parse(
-        text,
-        &[
-            format!("packing.radius_mm={radius_mm}"),
-            format!("solver.level={level}"),
-            // The same fine steps for every level, so the errors measure the level and not
-            // its step control.
-            "solver.max_step_mm=0.005".into(),
-        ],
-    )?;
+    let mut set = vec![
+        format!("packing.radius_mm={radius_mm}"),
+        format!("solver.level={level}"),
+        // The same fine steps for every level, so the errors measure the level and not
+        // its step control.
+        "solver.max_step_mm=0.005".into(),
+    ];
+    set.extend_from_slice(extra);
+    let scene = Scene::parse(text, &set)?;
     eprintln!("bench: R = {radius_mm} mm, {level} level …");
     Ok(simulate(&scene, &mut |_| {})?.summary)
 }
@@ -77,24 +81,43 @@ fn pct(a: f64, reference: f64) -> f64 {
 pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     let radii: &[f64] = if args.quick { &[1.0] } else { &[1.0, 0.35] };
     let mut rows = Vec::new();
+    let explicit_mm = args
+        .explicit_cmod_mm
+        .unwrap_or(if args.quick { 0.0 } else { 0.5 });
+    if !(explicit_mm.is_finite() && explicit_mm >= 0.0) {
+        anyhow::bail!("--explicit-cmod-mm: {explicit_mm} is not a CMOD ≥ 0 mm");
+    }
     for &r in radii {
-        let full = run_level(r, "full")?;
-        for (name, s) in [
-            ("quasi-static full", full.clone()),
-            ("quasi-static reduced", run_level(r, "reduced")?),
-        ] {
+        let mut levels = vec![
+            ("quasi-static full", run_level(r, "full", &[])?),
+            ("quasi-static reduced", run_level(r, "reduced", &[])?),
+        ];
+        if r == 1.0 && explicit_mm > 0.0 {
+            let extra = [
+                format!("loading.max_cmod_mm={explicit_mm}"),
+                "explicit.cmod_per_step_um=0.0015".to_string(),
+            ];
+            levels.insert(0, ("explicit", run_level(r, "explicit", &extra)?));
+        }
+        let (reference, up_to_mm) = match levels[0] {
+            ("explicit", _) => (format!("explicit (CMOD ≤ {explicit_mm} mm)"), explicit_mm),
+            _ => ("quasi-static full".to_string(), f64::INFINITY),
+        };
+        let base = truncated(&levels[0].1.curve, up_to_mm);
+        for (name, s) in &levels {
+            let curve = truncated(&s.curve, up_to_mm);
             rows.push(Row {
-                level: name.into(),
+                level: (*name).into(),
                 radius_mm: r,
                 particles: s.particles,
                 bonds: s.bonds,
                 dofs_iterated: s.unknowns,
                 setup_s: s.setup_s,
                 solve_s: s.wall_s - s.setup_s,
-                peak_force_err_pct: pct(s.peak_force_n, full.peak_force_n),
-                curve_rms_err_pct: curve_difference_pct(&full.curve, &s.curve).0,
-                gf_err_pct: pct(s.fracture_energy_astm_j_m2, full.fracture_energy_astm_j_m2),
-                reference: "quasi-static full".into(),
+                peak_force_err_pct: pct(peak(&curve), peak(&base)),
+                curve_rms_err_pct: curve_difference_pct(&base, &curve).0,
+                gf_err_pct: pct(area(&curve), area(&base)),
+                reference: reference.clone(),
             });
         }
     }
@@ -135,17 +158,43 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
             r.reference
         );
     }
-    for pair in rows.chunks(2) {
-        if let [full, reduced] = pair {
+    for r in [1.0, 0.35] {
+        let find = |level: &str| {
+            rows.iter()
+                .find(|row| row.radius_mm == r && row.level == level)
+        };
+        let (Some(full), Some(reduced)) = (find("quasi-static full"), find("quasi-static reduced"))
+        else {
+            continue;
+        };
+        println!(
+            "R = {r} mm: the reduced curve is {:.0}× faster than the full one ({:.0}× with its setup)",
+            full.solve_s / reduced.solve_s.max(1e-9),
+            full.solve_s / (reduced.solve_s + reduced.setup_s).max(1e-9)
+        );
+        if let Some(explicit) = find("explicit") {
             println!(
-                "R = {} mm: the reduced curve is {:.0}× faster than the full one ({:.0}× with its setup)",
-                full.radius_mm,
-                full.solve_s / reduced.solve_s.max(1e-9),
-                full.solve_s / (reduced.solve_s + reduced.setup_s).max(1e-9)
+                "R = {r} mm: to CMOD {explicit_mm} mm the explicit run took {:.1} s, {:.0}× the \
+                 reduced one's whole curve",
+                explicit.solve_s,
+                explicit.solve_s / reduced.solve_s.max(1e-9)
             );
         }
     }
     Ok(())
+}
+
+/// The part of a curve up to CMOD `x_mm`.
+fn truncated(curve: &[[f64; 2]], x_mm: f64) -> Vec<[f64; 2]> {
+    curve.iter().copied().filter(|p| p[0] <= x_mm).collect()
+}
+
+fn peak(curve: &[[f64; 2]]) -> f64 {
+    curve.iter().map(|p| p[1]).fold(0.0, f64::max)
+}
+
+fn area(curve: &[[f64; 2]]) -> f64 {
+    fracfit_specimen::simulate::area(curve.iter().map(|p| (p[0], p[1])))
 }
 
 /// Solve time (log scale) against RMS curve error, one labelled point per row.
@@ -172,7 +221,7 @@ fn scatter(rows: &[Row]) -> String {
     let mut out = format!(
         r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" font-family="sans-serif" font-size="12">
 <rect width="100%" height="100%" fill="white"/>
-<text x="{}" y="20" text-anchor="middle" font-size="14">fracfit bench: solve time against curve error (reference: full level)</text>
+<text x="{}" y="20" text-anchor="middle" font-size="14">fracfit bench: solve time against curve error (reference: the table's)</text>
 <line x1="{left}" y1="{}" x2="{}" y2="{}" stroke="black"/>
 <line x1="{left}" y1="{top}" x2="{left}" y2="{}" stroke="black"/>
 <text x="{}" y="{}" text-anchor="middle">solve time (s, log scale)</text>
@@ -199,10 +248,10 @@ fn scatter(rows: &[Row]) -> String {
         d += 1.0;
     }
     for r in rows {
-        let colour = if r.level.contains("reduced") {
-            "#c0392b"
-        } else {
-            "#2471a3"
+        let colour = match r.level.as_str() {
+            l if l.contains("reduced") => "#c0392b",
+            "explicit" => "#27ae60",
+            _ => "#2471a3",
         };
         let _ = writeln!(
             out,

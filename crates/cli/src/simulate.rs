@@ -21,8 +21,9 @@ pub struct SimulateArgs {
     /// Override a field, e.g. `--set packing.radius_mm=1.0` (repeatable).
     #[arg(long = "set", value_name = "DOTTED.PATH=VALUE")]
     pub set: Vec<String>,
-    /// Solver level: `auto` (default: the cheapest exact one), `full` or `reduced`; the same
-    /// as `--set solver.level=…`.
+    /// Solver level: `auto` (default: the cheapest exact one), `full`, `reduced` or
+    /// `explicit` (the dynamic reference, servo-controlled); the same as
+    /// `--set solver.level=…`.
     #[arg(long, value_name = "LEVEL")]
     pub solver: Option<String>,
     /// Print the whole summary as JSON on stdout (with the curves).
@@ -310,5 +311,28 @@ fn print_table(s: &Summary) {
     ];
     for (k, v) in rows {
         println!("{k:<34} {v}");
+    }
+    if let Some(x) = &s.explicit {
+        let rows = [
+            (
+                "time steps × dt",
+                format!(
+                    "{} × {:.3e} s (density scale {})",
+                    x.time_steps, x.dt_s, x.density_scale
+                ),
+            ),
+            (
+                "kinetic / strain, max (pre-peak)",
+                format!(
+                    "{:.4} % ({:.4} %)",
+                    100.0 * x.kinetic_to_strain_max,
+                    100.0 * x.kinetic_to_strain_max_pre_peak
+                ),
+            ),
+            ("damping work at the end", format!("{:.4} J", x.damping_j)),
+        ];
+        for (k, v) in rows {
+            println!("{k:<34} {v}");
+        }
     }
 }

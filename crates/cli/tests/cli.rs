@@ -227,6 +227,42 @@ fn simulate_heterogeneous_writes_the_crack_events_and_pictures_at_the_end_and_at
 }
 
 #[test]
+fn simulate_explicit_adds_time_steps_dt_and_the_kinetic_to_strain_ratio() {
+    let scene = example("dct_homogeneous.json");
+    let out = fracfit(&[
+        "simulate",
+        &scene,
+        "--solver",
+        "explicit",
+        "--set",
+        "packing.radius_mm=1.5",
+        "--set",
+        "loading.max_cmod_mm=0.03",
+        "--json",
+        "--quiet",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert_eq!(v["solver"], "explicit");
+    assert!(
+        v["time_steps"].as_u64().is_some_and(|n| n > 1000),
+        "{}",
+        v["time_steps"]
+    );
+    assert!(v["dt_s"].as_f64().is_some_and(|t| t > 0.0 && t < 1e-5));
+    assert!(
+        v["kinetic_to_strain_max"]
+            .as_f64()
+            .is_some_and(|k| k >= 0.0)
+    );
+    assert!(v["peak_force_n"].as_f64().is_some_and(|f| f > 100.0));
+}
+
+#[test]
 fn simulate_bad_scene_names_the_field() {
     let scene = example("dct_homogeneous.json");
     let out = fracfit(&["simulate", &scene, "--solver", "sideways"]);

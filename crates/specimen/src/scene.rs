@@ -332,6 +332,47 @@ pub enum SolverLevel {
     /// Quasi-static condensed onto the cohesive bonds and contacts (exact when every other
     /// bond stays elastic, as on a `"ligament"`).
     Reduced,
+    /// The explicit dynamic reference (PFC-style), servo-controlled on CMOD.
+    Explicit,
+}
+
+/// Explicit solver settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ExplicitSpec {
+    /// PFC's local damping α (–).
+    pub local_damping: f64,
+    /// Fraction of the critical time step (–).
+    pub safety: f64,
+    /// Density scaling (–): changes the physical time, not the steps (reported).
+    pub density_scale: f64,
+    /// CMOD ramp per step (µm): smaller is closer to quasi-static and slower.
+    pub cmod_per_step_um: f64,
+    /// Fraction of the lag behind the ramp the servo makes up each step (–).
+    pub servo_gain: f64,
+    /// Record the curve every this much CMOD (mm).
+    pub record_every_mm: f64,
+    /// Safety cap on steps.
+    pub max_steps: usize,
+    /// Search for new contacts between unlinked particles (every pair that touches at the
+    /// start is already a bond or a contact element, so the search only matters for large
+    /// motions).
+    pub detect_contacts: bool,
+}
+
+impl Default for ExplicitSpec {
+    fn default() -> Self {
+        Self {
+            local_damping: 0.7,
+            safety: 0.8,
+            density_scale: 1.0,
+            cmod_per_step_um: 0.005,
+            servo_gain: 0.02,
+            record_every_mm: 0.002,
+            max_steps: 20_000_000,
+            detect_contacts: false,
+        }
+    }
 }
 
 /// Quasi-static solver settings.
@@ -398,6 +439,8 @@ pub struct Scene {
     pub loading: LoadingSpec,
     /// Solver.
     pub solver: SolverSpec,
+    /// The explicit solver (used when `solver.level` is `"explicit"`).
+    pub explicit: ExplicitSpec,
     /// Heterogeneous microstructure: phases per particle; absent, `material` is everywhere.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub microstructure: Option<MicrostructureSpec>,
@@ -501,6 +544,18 @@ impl Scene {
         }
         if let Some(m) = &self.microstructure {
             m.validate(self.plane)?;
+        }
+        let x = &self.explicit;
+        positive("explicit.safety", x.safety)?;
+        positive("explicit.density_scale", x.density_scale)?;
+        positive("explicit.cmod_per_step_um", x.cmod_per_step_um)?;
+        positive("explicit.servo_gain", x.servo_gain)?;
+        positive("explicit.record_every_mm", x.record_every_mm)?;
+        if !(0.0..1.0).contains(&x.local_damping) || x.safety > 1.0 || x.servo_gain > 1.0 {
+            return Err(SceneError::field(
+                "explicit",
+                "local_damping must lie in [0, 1), safety and servo_gain in (0, 1]",
+            ));
         }
         match &self.specimen {
             SpecimenSpec::Dct(g) => crate::dct::validate(g, self.packing.radius_mm),

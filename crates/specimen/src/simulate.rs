@@ -103,6 +103,18 @@ pub struct Summary {
     pub energy_balance_error: f64,
     /// Energy at the end.
     pub energy: EnergySummary,
+    /// Explicit level: steps taken.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub time_steps: Option<usize>,
+    /// Explicit level: time step (s).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dt_s: Option<f64>,
+    /// Explicit level: largest kinetic over strain energy.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kinetic_to_strain_max: Option<f64>,
+    /// Explicit level: the rest of what it reports (pre-peak indicator, damping, time).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub explicit: Option<crate::explicit::ExplicitInfo>,
     /// Ligament length (mm).
     pub ligament_mm: f64,
     /// Converged steps.
@@ -244,13 +256,7 @@ fn solve_full(scene: &Scene, progress: &mut dyn FnMut(&Progress)) -> Result<Solv
     let model = build(scene)?;
     let settings = settings(scene, &model);
     let run = quasi_static::run(&problem_of(&model), &settings, progress)?;
-    Ok(Solved {
-        model,
-        run,
-        setup_s: 0.0,
-        rounds: 1,
-        max_utilisation_outside: None,
-    })
+    Ok(Solved::once(model, run, None))
 }
 
 /// A finished run with what the level reports about itself.
@@ -260,6 +266,44 @@ struct Solved {
     setup_s: f64,
     rounds: usize,
     max_utilisation_outside: Option<f64>,
+    explicit: Option<crate::explicit::ExplicitInfo>,
+}
+
+impl Solved {
+    /// One run with no setup and no growth.
+    fn once(
+        model: Model,
+        run: quasi_static::Run,
+        explicit: Option<crate::explicit::ExplicitInfo>,
+    ) -> Self {
+        Self {
+            model,
+            run,
+            setup_s: 0.0,
+            rounds: 1,
+            max_utilisation_outside: None,
+            explicit,
+        }
+    }
+}
+
+/// The explicit level; its progress is reported as the quasi-static levels' is.
+fn solve_explicit(
+    scene: &Scene,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Solved, SimulateError> {
+    let model = build(scene)?;
+    let mut step = 0;
+    let mut report = |p: &fracfit_dem::explicit::servo::ServoProgress| {
+        step += 1;
+        progress(&Progress {
+            step,
+            fraction: p.fraction,
+            record: crate::explicit::record(&p.record),
+        });
+    };
+    let (run, info) = crate::explicit::run(scene, &model, &mut report)?;
+    Ok(Solved::once(model, run, Some(info)))
 }
 
 fn problem_of(model: &Model) -> quasi_static::Problem<'_> {
@@ -306,6 +350,7 @@ fn solve_reduced(
                 setup_s,
                 rounds: round,
                 max_utilisation_outside: None,
+                explicit: None,
             });
         };
         let worst = monitor.utilisation.iter().copied().fold(0.0, f64::max);
@@ -323,6 +368,7 @@ fn solve_reduced(
                 setup_s,
                 rounds: round,
                 max_utilisation_outside: Some(worst),
+                explicit: None,
             });
         }
         // Grow by the bonds over the threshold and every watched bond touching them.
@@ -414,6 +460,7 @@ pub fn simulate_cached(
         setup_s,
         rounds,
         max_utilisation_outside,
+        explicit,
     } = match level {
         SolverLevel::Reduced => match solve_reduced(scene, cache, progress) {
             // "auto" falls back to the full level where the reduced iteration fails (seen
@@ -426,6 +473,7 @@ pub fn simulate_cached(
             }
             other => other?,
         },
+        SolverLevel::Explicit => solve_explicit(scene, progress)?,
         _ => solve_full(scene, progress)?,
     };
     let records = run.records;
@@ -445,6 +493,7 @@ pub fn simulate_cached(
             (SolverLevel::Reduced, true) => {
                 "quasi-static full (the reduced level did not converge)".into()
             }
+            (SolverLevel::Explicit, _) => "explicit".into(),
             _ => "quasi-static full".into(),
         },
         setup_s,
@@ -477,10 +526,19 @@ pub fn simulate_cached(
             .map_or(scene.material.fracture_energy_j_m2, |m| {
                 m.phases.mastic.fracture_energy_j_m2
             }),
-        energy_balance_error: records
-            .iter()
-            .map(Record::energy_balance_error)
-            .fold(0.0, f64::max),
+        energy_balance_error: explicit.map_or_else(
+            || {
+                records
+                    .iter()
+                    .map(Record::energy_balance_error)
+                    .fold(0.0, f64::max)
+            },
+            |x| x.energy_balance_error,
+        ),
+        time_steps: explicit.map(|x| x.time_steps),
+        dt_s: explicit.map(|x| x.dt_s),
+        kinetic_to_strain_max: explicit.map(|x| x.kinetic_to_strain_max),
+        explicit,
         energy: EnergySummary {
             external_work_j: last.external_work_j,
             stored_j: last.stored_j,

@@ -4,13 +4,14 @@
 //! central-difference update), [`timestep`] (the critical step from the stiffest spring and the
 //! lightest particle) and [`energy`] (kinetic, strain, damage, friction and damping work).
 //!
-//! [`contacts`] finds new contacts on a cell grid. Servo-controlled loading and the specimen
-//! runs are not built yet (issue 4 stays open).
+//! [`contacts`] finds new contacts on a cell grid; [`servo`] drives a specimen's load DOFs so
+//! that its CMOD follows a ramp, closed loop, and keeps the boundary work.
 
 pub mod contacts;
 pub mod energy;
 pub mod forces;
 pub mod integrate;
+pub mod servo;
 pub mod timestep;
 
 use crate::element::{Element, ElementState};
@@ -147,6 +148,8 @@ pub struct Dynamics<'a> {
     pub steps: usize,
     /// Energy account.
     pub energy: Energy,
+    /// Resultant of the springs on each particle at the last step's start (N, N·m).
+    pub force: Dofs,
 }
 
 impl<'a> Dynamics<'a> {
@@ -193,6 +196,7 @@ impl<'a> Dynamics<'a> {
                 .fold(f64::INFINITY, f64::min),
             steps: 0,
             energy: Energy::default(),
+            force: Dofs::zeros(n),
         };
         let stiffness = timestep::particle_stiffness(&d);
         d.critical_damping = stiffness
@@ -224,6 +228,7 @@ impl<'a> Dynamics<'a> {
         let f = forces::compute(self);
         let moved = integrate::advance(self, &f.force);
         self.states = f.states;
+        self.force = f.force;
         for (t, s) in self.detector.touches.iter_mut().zip(&f.touch_states) {
             t.state = *s;
         }
