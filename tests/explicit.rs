@@ -355,3 +355,54 @@ fn servo_controlled_explicit_dct_follows_the_quasi_static_curve_before_the_peak(
     assert!(x.energy_balance_error < 0.02);
     assert_eq!(e.time_steps, Some(x.time_steps));
 }
+
+/// The acceptance-size comparison (issue 4): DC(T) and SE(B) at R = 1.0 mm, ligament and
+/// everywhere, explicit against quasi-static to a CMOD past the peak. About 10 minutes per
+/// run on one core, so it is not in the suite: `cargo test --release -p fracfit-tests --test
+/// explicit -- --ignored --nocapture`.
+#[test]
+#[ignore = "about 40 minutes; run by hand, figures in the issue note"]
+fn explicit_matches_quasi_static_at_r_1_0_on_dct_and_seb_ligament_and_everywhere() {
+    let cases = [
+        ("dct_homogeneous.json", "ligament", 0.45, 0.001),
+        ("dct_homogeneous.json", "everywhere", 0.45, 0.001),
+        ("seb_gregoire2013.json", "ligament", 0.12, 0.0002),
+        ("seb_gregoire2013.json", "everywhere", 0.12, 0.0002),
+    ];
+    for (name, region, cmod_mm, rate_um) in cases {
+        let set = [
+            "packing.radius_mm=1.0".to_string(),
+            format!("fracture_region={region}"),
+            format!("loading.max_cmod_mm={cmod_mm}"),
+            format!("explicit.cmod_per_step_um={rate_um}"),
+            "explicit.record_every_mm=0.0005".to_string(),
+        ];
+        let set: Vec<&str> = set.iter().map(String::as_str).collect();
+        let mut explicit = scene_at(name, &set);
+        explicit.solver.level = fracfit_specimen::scene::SolverLevel::Explicit;
+        let mut full = explicit.clone();
+        full.solver.level = fracfit_specimen::scene::SolverLevel::Full;
+        let run = |s: &fracfit_specimen::Scene| {
+            fracfit_specimen::simulate::simulate(s, &mut |_| {})
+                .expect("run")
+                .summary
+        };
+        let (e, q) = (run(&explicit), run(&full));
+        let x = e.explicit.expect("explicit info");
+        let peak = e.peak_force_n / q.peak_force_n - 1.0;
+        let at_peak = e.cmod_at_peak_mm / q.cmod_at_peak_mm - 1.0;
+        let gf = e.fracture_energy_astm_j_m2 / q.fracture_energy_astm_j_m2 - 1.0;
+        println!(
+            "{name} {region}: peak {:+.2} %, CMOD at peak {:+.2} %, Gf to CMOD {cmod_mm} mm \
+             {:+.2} %, kinetic/strain {:.3} %, energy balance {:.3} %, {} steps",
+            100.0 * peak,
+            100.0 * at_peak,
+            100.0 * gf,
+            100.0 * x.kinetic_to_strain_max_pre_peak,
+            100.0 * x.energy_balance_error,
+            x.time_steps
+        );
+        assert!(peak.abs() <= 0.03 && at_peak.abs() <= 0.05 && gf.abs() <= 0.05);
+        assert!(x.kinetic_to_strain_max_pre_peak < 0.01 && x.energy_balance_error <= 0.02);
+    }
+}
