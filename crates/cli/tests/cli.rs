@@ -237,7 +237,7 @@ fn simulate_explicit_adds_time_steps_dt_and_the_kinetic_to_strain_ratio() {
         "--set",
         "packing.radius_mm=1.5",
         "--set",
-        "loading.max_cmod_mm=0.03",
+        "loading.max_cmod_mm=0.015",
         "--json",
         "--quiet",
     ]);

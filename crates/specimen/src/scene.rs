@@ -366,7 +366,7 @@ impl Default for ExplicitSpec {
             local_damping: 0.7,
             safety: 0.8,
             density_scale: 1.0,
-            cmod_per_step_um: 0.005,
+            cmod_per_step_um: 0.001,
             servo_gain: 0.02,
             record_every_mm: 0.002,
             max_steps: 20_000_000,
