@@ -293,11 +293,23 @@ fn a_particle_flung_at_high_speed_bounces_off_another_without_tunnelling() {
     );
 }
 
-fn scene_at(name: &str, set: &[&str]) -> fracfit_specimen::Scene {
-    let path = format!("{}/../examples/{name}", env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
-    let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
-    fracfit_specimen::Scene::parse(&text, &set).expect("scene")
+/// The example `name` with `set`, run on the explicit and on the full quasi-static level.
+fn explicit_and_full(
+    name: &str,
+    set: &[&str],
+) -> (
+    fracfit_specimen::simulate::Summary,
+    fracfit_specimen::simulate::Summary,
+) {
+    use fracfit_specimen::scene::SolverLevel;
+    let run = |level: SolverLevel| {
+        let mut scene = fracfit_tests::example_scene(name, set);
+        scene.solver.level = level;
+        fracfit_specimen::simulate::simulate(&scene, &mut |_| {})
+            .expect("run")
+            .summary
+    };
+    (run(SolverLevel::Explicit), run(SolverLevel::Full))
 }
 
 /// Force of curve `c` at CMOD `x` (mm), linearly interpolated.
@@ -320,16 +332,7 @@ fn servo_controlled_explicit_dct_follows_the_quasi_static_curve_before_the_peak(
         "loading.max_cmod_mm=0.08",
         "explicit.cmod_per_step_um=0.0015",
     ];
-    let mut explicit = scene_at("dct_homogeneous.json", &set);
-    explicit.solver.level = fracfit_specimen::scene::SolverLevel::Explicit;
-    let mut full = explicit.clone();
-    full.solver.level = fracfit_specimen::scene::SolverLevel::Full;
-    let run = |s: &fracfit_specimen::Scene| {
-        fracfit_specimen::simulate::simulate(s, &mut |_| {})
-            .expect("run")
-            .summary
-    };
-    let (e, q) = (run(&explicit), run(&full));
+    let (e, q) = explicit_and_full("dct_homogeneous.json", &set);
     let x = e.explicit.expect("explicit info");
     let worst = [0.02, 0.04, 0.06, 0.08]
         .iter()
@@ -378,16 +381,7 @@ fn explicit_matches_quasi_static_at_r_1_0_on_dct_and_seb_ligament_and_everywhere
             "explicit.record_every_mm=0.0005".to_string(),
         ];
         let set: Vec<&str> = set.iter().map(String::as_str).collect();
-        let mut explicit = scene_at(name, &set);
-        explicit.solver.level = fracfit_specimen::scene::SolverLevel::Explicit;
-        let mut full = explicit.clone();
-        full.solver.level = fracfit_specimen::scene::SolverLevel::Full;
-        let run = |s: &fracfit_specimen::Scene| {
-            fracfit_specimen::simulate::simulate(s, &mut |_| {})
-                .expect("run")
-                .summary
-        };
-        let (e, q) = (run(&explicit), run(&full));
+        let (e, q) = explicit_and_full(name, &set);
         let x = e.explicit.expect("explicit info");
         let peak = e.peak_force_n / q.peak_force_n - 1.0;
         let at_peak = e.cmod_at_peak_mm / q.cmod_at_peak_mm - 1.0;

@@ -7,17 +7,10 @@ use fracfit_specimen::Scene;
 use fracfit_specimen::microstructure::Phase;
 use fracfit_specimen::microstructure::picture::Picture;
 use fracfit_specimen::simulate::{Simulation, build, simulate};
-
-fn example(name: &str) -> String {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../examples")
-        .join(name);
-    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
+use fracfit_tests::{example, example_scene};
 
 fn case(n: usize, set: &[&str]) -> Scene {
-    let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
-    Scene::parse(&example(&format!("dct_heterogeneous_case{n}.json")), &set).expect("scene")
+    example_scene(&format!("dct_heterogeneous_case{n}.json"), set)
 }
 
 fn run(scene: &Scene) -> Simulation {

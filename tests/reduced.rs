@@ -3,11 +3,7 @@
 
 use fracfit_specimen::Scene;
 use fracfit_specimen::simulate::{Summary, curve_difference_pct, simulate};
-
-fn example(name: &str) -> String {
-    let path = format!("{}/../examples/{name}", env!("CARGO_MANIFEST_DIR"));
-    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"))
-}
+use fracfit_tests::example;
 
 fn summary(name: &str, level: &str, set: &[&str]) -> Summary {
     let mut all: Vec<String> = set.iter().map(|s| s.to_string()).collect();

@@ -6,11 +6,7 @@ use fracfit_dem::element::ElementLaw;
 use fracfit_dem::quasi_static;
 use fracfit_specimen::Scene;
 use fracfit_specimen::simulate::{Simulation, build, settings, simulate};
-
-fn example(name: &str) -> String {
-    let path = format!("{}/../examples/{name}", env!("CARGO_MANIFEST_DIR"));
-    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"))
-}
+use fracfit_tests::example;
 
 fn run(name: &str, set: &[&str]) -> Simulation {
     let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();

@@ -25,3 +25,15 @@ pub fn dense_stiffness(assembly: &Assembly) -> DMatrix<f64> {
     }
     k
 }
+
+/// The text of a bundled example (`examples/NAME`).
+pub fn example(name: &str) -> String {
+    let path = format!("{}/../examples/{name}", env!("CARGO_MANIFEST_DIR"));
+    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"))
+}
+
+/// A bundled example scene with `--set` overrides.
+pub fn example_scene(name: &str, set: &[&str]) -> fracfit_specimen::Scene {
+    let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+    fracfit_specimen::Scene::parse(&example(name), &set).expect("scene")
+}

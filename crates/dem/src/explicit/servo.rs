@@ -133,11 +133,6 @@ pub struct ServoProgress {
     pub record: ServoRecord,
 }
 
-struct Loaded {
-    /// (particle, component, factor) of the load group's DOFs.
-    tied: Vec<(usize, usize, f64)>,
-}
-
 fn component(v: &mut super::Dofs, c: usize) -> &mut Vec<f64> {
     match c {
         0 => &mut v.x,
@@ -154,8 +149,9 @@ fn value(v: &super::Dofs, p: usize, c: usize) -> f64 {
     }
 }
 
-/// Holds the prescribed DOFs (at zero velocity) and collects the load group's.
-fn rig_up(d: &mut Dynamics<'_>, rig: &Rig<'_>) -> Result<Loaded, DemError> {
+/// Holds the prescribed DOFs (at zero velocity) and returns the load group's as
+/// (particle, component, factor).
+fn rig_up(d: &mut Dynamics<'_>, rig: &Rig<'_>) -> Result<Vec<(usize, usize, f64)>, DemError> {
     let mut tied = Vec::new();
     for (k, dof) in rig.constraints.dofs().iter().enumerate() {
         let (p, c) = (k / DOFS_PER_PARTICLE, k % DOFS_PER_PARTICLE);
@@ -186,7 +182,7 @@ fn rig_up(d: &mut Dynamics<'_>, rig: &Rig<'_>) -> Result<Loaded, DemError> {
             "no DOF is tied to the load group",
         ));
     }
-    Ok(Loaded { tied })
+    Ok(tied)
 }
 
 fn failed(elements: &[Element], states: &[ElementState]) -> Vec<bool> {
@@ -205,7 +201,7 @@ pub fn run(
     progress: &mut dyn FnMut(&ServoProgress),
 ) -> Result<ServoRun, DemError> {
     settings.validate()?;
-    let loaded = rig_up(d, rig)?;
+    let tied = rig_up(d, rig)?;
     let gauge = |d: &Dynamics<'_>| -> f64 {
         rig.gauge
             .iter()
@@ -235,14 +231,13 @@ pub fn run(
         let wanted_m = ramp + lag;
         let dt = d.dt_s;
         let v_load = wanted_m / dt;
-        for &(p, c, factor) in &loaded.tied {
+        for &(p, c, factor) in &tied {
             component(&mut d.v, c)[p] = factor * v_load;
         }
         d.step();
         let step_dt = d.last_dt_s;
         // P: the force the driver applies to hold the load DOFs (minus the springs' on them).
-        let force_n: f64 = loaded
-            .tied
+        let force_n: f64 = tied
             .iter()
             .map(|&(p, c, factor)| -factor * value(&d.force, p, c))
             .sum();
