@@ -83,11 +83,7 @@ impl Param {
             match self {
                 Self::Strength => return mastic.strength_mpa,
                 Self::FractureEnergy => return mastic.fracture_energy_j_m2,
-                Self::YoungsModulus => {
-                    return mastic
-                        .youngs_modulus_gpa
-                        .unwrap_or(scene.material.youngs_modulus_gpa);
-                }
+                Self::YoungsModulus => return scene.reference_modulus_gpa(),
                 _ => {}
             }
         }

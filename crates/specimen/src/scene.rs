@@ -470,6 +470,15 @@ impl Scene {
         Ok(scene)
     }
 
+    /// E (GPa) every stiffness of the scene is proportional to: the material's, or in a
+    /// heterogeneous scene the mastic's.
+    pub fn reference_modulus_gpa(&self) -> f64 {
+        self.microstructure
+            .as_ref()
+            .and_then(|m| m.phases.mastic.youngs_modulus_gpa)
+            .unwrap_or(self.material.youngs_modulus_gpa)
+    }
+
     /// The solver level, resolving `"auto"`.
     pub fn level(&self) -> SolverLevel {
         match (self.solver.level, self.fracture_region) {

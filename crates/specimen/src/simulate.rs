@@ -188,20 +188,11 @@ struct CacheKey<'a> {
     microstructure: Option<crate::microstructure::MicrostructureSpec>,
 }
 
-/// E (GPa) every stiffness of the scene is proportional to: the material's, or the mastic's.
-fn reference_modulus_gpa(scene: &Scene) -> f64 {
-    scene
-        .microstructure
-        .as_ref()
-        .and_then(|m| m.phases.mastic.youngs_modulus_gpa)
-        .unwrap_or(scene.material.youngs_modulus_gpa)
-}
-
 /// The microstructure as the operator sees it: strengths, energies and softening cleared,
 /// moduli relative to the mastic's.
 fn elastic_part(scene: &Scene) -> Option<crate::microstructure::MicrostructureSpec> {
     let mut m = scene.microstructure.clone()?;
-    let e_ref = reference_modulus_gpa(scene);
+    let e_ref = scene.reference_modulus_gpa();
     for (_, p) in m.phases.named_mut() {
         p.strength_mpa = 0.0;
         p.fracture_energy_j_m2 = 0.0;
@@ -235,7 +226,7 @@ impl CondensationCache {
         model: &Model,
     ) -> Result<Arc<reduced::Condensed>, DemError> {
         let key = Self::key(scene, growth);
-        let e_gpa = reference_modulus_gpa(scene);
+        let e_gpa = scene.reference_modulus_gpa();
         if let Some((e_ref, c)) = self.entries.get(&key) {
             self.hits += 1;
             if *e_ref == e_gpa {
