@@ -2,9 +2,12 @@
 //! blocks — momentum, energy with and without damping, thread-count independence, forces that
 //! are equal and opposite and vanish at zero displacement, and an open contact feels nothing.
 
+use fracfit_dem::bond_law::{CohesiveLaw, CohesiveParameters, Softening};
+use fracfit_dem::cohesive::CohesiveBond;
 use fracfit_dem::contact::FrictionalContact;
 use fracfit_dem::element::{Element, ElementLaw};
 use fracfit_dem::explicit::{Dynamics, ExplicitSettings, forces};
+use fracfit_dem::kinematics::BondGeometry;
 use fracfit_dem::{Assembly, Particles, SpringStiffness};
 use fracfit_specimen::Arrangement;
 use fracfit_tests::block;
@@ -114,27 +117,61 @@ fn without_any_damping_the_computed_step_is_stable_and_conserves_energy() {
     assert!(d.u.x.iter().all(|u| u.is_finite() && u.abs() < 1e-5));
 }
 
+/// Every third bond of the block as a cohesive bond weak enough to soften under `displace`.
+fn with_cohesive_bonds(mut a: Assembly) -> (Assembly, Vec<Element>) {
+    let law = CohesiveLaw::new(CohesiveParameters {
+        stiffness_n_per_m: SPRINGS.kn_n_per_m,
+        strength_n: 2.0,
+        work_to_failure_j: 1e-7,
+        softening: Softening::Linear,
+    })
+    .expect("law");
+    let bond = CohesiveBond {
+        law,
+        ks_n_per_m: SPRINGS.ks_n_per_m,
+        friction: 0.5,
+    };
+    let (cohesive, linear): (Vec<_>, Vec<_>) =
+        a.bonds.iter().enumerate().partition(|(k, _)| k % 3 == 0);
+    let elements = cohesive
+        .iter()
+        .map(|(_, b)| Element::between(&a.particles, b.i, b.j, ElementLaw::Cohesive(bond)))
+        .collect::<Result<Vec<_>, _>>()
+        .expect("elements");
+    a.bonds = linear.into_iter().map(|(_, b)| *b).collect();
+    (a, elements)
+}
+
 #[test]
 fn results_are_bit_identical_with_one_and_two_threads() {
-    let a = assembly();
+    let (a, elements) = with_cohesive_bonds(assembly());
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
             .expect("pool");
         pool.install(|| {
-            let mut d = Dynamics::new(&a, &[], ExplicitSettings::default()).expect("dynamics");
+            // Small blocks, so the force pass really splits and has bonds between blocks.
+            let settings = ExplicitSettings {
+                block_particles: 7,
+                ..ExplicitSettings::default()
+            };
+            let mut d = Dynamics::new(&a, &elements, settings).expect("dynamics");
+            assert!(d.lattice.blocks.len() > 4 && !d.lattice.cross.is_empty());
+            assert!(elements.len() > 4 * 7, "the elements span several tasks");
             displace(&mut d, 1e-7, 5);
             for _ in 0..500 {
                 d.step();
             }
-            (d.u.clone(), d.energy)
+            (d.u.clone(), d.energy, d.states())
         })
     };
-    let (one, e1) = run(1);
-    let (two, e2) = run(2);
+    let (one, e1, s1) = run(1);
+    let (two, e2, s2) = run(2);
+    assert!(e1.dissipated_j > 0.0, "no bond softened: {e1:?}");
     assert_eq!(one, two, "displacements differ between 1 and 2 threads");
     assert_eq!(e1, e2);
+    assert_eq!(s1, s2);
 }
 
 #[test]
@@ -192,6 +229,55 @@ proptest! {
         let sum = |v: &[f64]| v.iter().sum::<f64>();
         prop_assert!(sum(&f.force.x).abs() <= 1e-12 * scale);
         prop_assert!(sum(&f.force.y).abs() <= 1e-12 * scale);
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(16))]
+
+    /// The blocked bond pass gives each particle the forces of eqs. (3)–(4) as the bond
+    /// geometry states them, and the same strain energy, whatever the block size (reordering
+    /// the sums changes only rounding).
+    #[test]
+    fn the_blocked_bond_pass_matches_the_bond_geometry_for_any_block_size(
+        seed in 0u64..1000, block in 1usize..60,
+    ) {
+        let a = assembly();
+        let settings = ExplicitSettings { block_particles: block, ..undamped() };
+        let mut d = Dynamics::new(&a, &[], settings).expect("dynamics");
+        prop_assert_eq!(d.lattice.len(), a.bonds.len());
+        displace(&mut d, 1e-7, seed);
+        let f = forces::compute(&d);
+        let n = d.mass_kg.len();
+        let (mut want, mut strain_j) = (vec![[0.0; 3]; n], 0.0);
+        for b in &a.bonds {
+            let p = &a.particles;
+            let g = BondGeometry::new(
+                [p.x_m[b.i], p.y_m[b.i]],
+                [p.x_m[b.j], p.y_m[b.j]],
+                p.radius_m[b.i],
+                p.radius_m[b.j],
+            )
+            .expect("geometry");
+            let q = [d.u.x[b.i], d.u.y[b.i], d.u.theta[b.i], d.u.x[b.j], d.u.y[b.j], d.u.theta[b.j]];
+            let rel = g.linear(&q);
+            let (fn_n, fs_n) = (b.springs.kn_n_per_m * rel.normal_m, b.springs.ks_n_per_m * rel.shear_m);
+            let gf = g.generalised_force(fn_n, fs_n);
+            for c in 0..3 {
+                want[b.i][c] -= gf[c];
+                want[b.j][c] -= gf[3 + c];
+            }
+            strain_j += 0.5 * (fn_n * rel.normal_m + fs_n * rel.shear_m);
+        }
+        let scale = SPRINGS.kn_n_per_m * 1e-7;
+        for (k, w) in want.iter().enumerate() {
+            let got = [f.force.x[k], f.force.y[k], f.force.theta[k]];
+            for (c, (g, w)) in got.iter().zip(w).enumerate() {
+                let tol = 1e-12 * scale * if c == 2 { 1e-3 } else { 1.0 };
+                prop_assert!((g - w).abs() <= tol, "particle {} dof {}: {} vs {}", k, c, g, w);
+            }
+        }
+        prop_assert!((f.totals.strain_j - strain_j).abs() <= 1e-12 * strain_j);
     }
 }
 

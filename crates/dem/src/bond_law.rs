@@ -143,6 +143,7 @@ impl CohesiveLaw {
     }
 
     /// Stiffness k (N/m).
+    #[inline]
     pub fn stiffness_n_per_m(&self) -> f64 {
         self.stiffness_n_per_m
     }
@@ -153,6 +154,7 @@ impl CohesiveLaw {
     }
 
     /// Secant stiffness over k at this history: 1 while elastic, 0 once failed.
+    #[inline]
     pub fn secant_ratio(&self, state: BondState) -> f64 {
         let max = state.max_opening_m;
         if max <= self.elastic_limit_m {
@@ -172,6 +174,7 @@ impl CohesiveLaw {
     }
 
     /// Envelope force at opening δ ≥ 0 (N).
+    #[inline]
     pub fn envelope_n(&self, opening_m: f64) -> f64 {
         let (s, d0) = (self.strength_n, self.elastic_limit_m);
         if opening_m <= d0 {
@@ -245,12 +248,14 @@ impl CohesiveLaw {
     }
 
     /// True once the bond has failed completely.
+    #[inline]
     pub fn is_failed(&self, state: BondState) -> bool {
         state.max_opening_m >= self.failure_opening_m
     }
 
     /// Energy dissipated by damage so far (J): envelope work to the largest opening minus what
     /// the secant stores there.
+    #[inline]
     pub fn dissipated_j(&self, state: BondState) -> f64 {
         let max = state.max_opening_m;
         if max <= self.elastic_limit_m {

@@ -37,16 +37,19 @@ pub struct CohesiveState {
 }
 
 impl CohesiveBond {
+    #[inline]
     fn kn(&self) -> f64 {
         self.law.stiffness_n_per_m()
     }
 
     /// Effective opening δe (m).
+    #[inline]
     pub fn effective_opening_m(&self, normal_m: f64, shear_m: f64) -> f64 {
         let t = normal_m.max(0.0);
         (t * t + self.ks_n_per_m / self.kn() * shear_m * shear_m).sqrt()
     }
 
+    #[inline]
     fn face_contact(&self) -> FrictionalContact {
         FrictionalContact {
             kn_n_per_m: self.kn(),
@@ -62,11 +65,13 @@ impl CohesiveBond {
     }
 
     /// Energy dissipated by damage (J).
+    #[inline]
     pub fn dissipated_j(&self, state: &CohesiveState) -> f64 {
         self.law.dissipated_j(state.damage)
     }
 
     /// Response at (δn, δs) (m) and the state it would leave.
+    #[inline]
     pub fn response(
         &self,
         normal_m: f64,

@@ -88,33 +88,43 @@ impl Element {
     }
 
     /// Response to the element's six DOFs `q` from the committed `state`.
+    #[inline]
     pub fn evaluate(&self, q: &BondVector, state: ElementState) -> (Response, ElementState) {
         let rel = self.geometry.linear(q);
         self.evaluate_relative(rel.normal_m, rel.shear_m, state)
     }
 
     /// Response to normal and shear relative displacements (m) from the committed `state`.
+    #[inline]
     pub fn evaluate_relative(
         &self,
         normal_m: f64,
         shear_m: f64,
         state: ElementState,
     ) -> (Response, ElementState) {
-        match (self.law, state) {
-            (ElementLaw::Cohesive(b), ElementState::Cohesive(s)) => {
+        // A state of the other kind is a programming error upstream; start it afresh.
+        match self.law {
+            ElementLaw::Cohesive(b) => {
+                let s = match state {
+                    ElementState::Cohesive(s) => s,
+                    ElementState::Contact(_) => CohesiveState::default(),
+                };
                 let (r, n) = b.response(normal_m, shear_m, s);
                 (r, ElementState::Cohesive(n))
             }
-            (ElementLaw::Contact(c), ElementState::Contact(s)) => {
+            ElementLaw::Contact(c) => {
+                let s = match state {
+                    ElementState::Contact(s) => s,
+                    ElementState::Cohesive(_) => ContactState::default(),
+                };
                 let (r, n) = c.response(normal_m, shear_m, s);
                 (r, ElementState::Contact(n))
             }
-            // A state of the other kind is a programming error upstream; start it afresh.
-            _ => self.evaluate_relative(normal_m, shear_m, self.initial_state()),
         }
     }
 
     /// Energy dissipated by damage (J).
+    #[inline]
     pub fn dissipated_j(&self, state: &ElementState) -> f64 {
         match (self.law, state) {
             (ElementLaw::Cohesive(b), ElementState::Cohesive(s)) => b.dissipated_j(s),
@@ -123,6 +133,7 @@ impl Element {
     }
 
     /// Energy dissipated by friction (J).
+    #[inline]
     pub fn friction_j(state: &ElementState) -> f64 {
         match state {
             ElementState::Cohesive(s) => s.contact.friction_j,

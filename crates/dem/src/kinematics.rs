@@ -62,17 +62,20 @@ impl BondGeometry {
     }
 
     /// ∂U_n/∂q in bond DOF order.
+    #[inline]
     pub fn normal_gradient(&self) -> BondVector {
         [-self.nx, -self.ny, 0.0, self.nx, self.ny, 0.0]
     }
 
     /// ∂U_s/∂q in bond DOF order.
+    #[inline]
     pub fn shear_gradient(&self) -> BondVector {
         let (tx, ty) = (-self.ny, self.nx);
         [-tx, -ty, -self.radius_i_m, tx, ty, -self.radius_j_m]
     }
 
     /// Small-displacement relative displacement for bond DOFs `q`.
+    #[inline]
     pub fn linear(&self, q: &BondVector) -> RelativeDisplacement {
         RelativeDisplacement {
             normal_m: dot(&self.normal_gradient(), q),
@@ -99,6 +102,7 @@ impl BondGeometry {
     /// Generalised internal forces (N, N·m) of normal force `fn_n` (positive in tension) and
     /// shear force `fs_n`: the action of the particles on the bond. The forces the bond puts on
     /// the particles are the negatives.
+    #[inline]
     pub fn generalised_force(&self, fn_n: f64, fs_n: f64) -> BondVector {
         let gn = self.normal_gradient();
         let gs = self.shear_gradient();

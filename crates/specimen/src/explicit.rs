@@ -69,6 +69,7 @@ pub fn run(
         density_scale: x.density_scale,
         contact,
         max_travel: 0.1,
+        ..ExplicitSettings::default()
     };
     let mut d = Dynamics::new(&model.assembly, &model.elements, settings)?;
     let rig = Rig {
@@ -107,7 +108,7 @@ pub fn run(
             ServoStop::MaxCmod => StopReason::MaxCmod,
             ServoStop::MaxSteps => StopReason::MaxSteps,
         },
-        states: d.states.clone(),
+        states: d.states(),
         displacement: Vec::new(),
         unknowns: free,
         failures: out.failures,

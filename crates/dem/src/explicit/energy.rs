@@ -39,25 +39,18 @@ impl Energy {
     }
 }
 
-/// Updates the account after a step.
-pub fn account(d: &mut Dynamics<'_>, strain_j: f64, moved: super::integrate::Advanced) {
-    let (mut dissipated, mut friction) = (0.0, 0.0);
-    for (e, s) in d.elements.iter().zip(&d.states) {
-        dissipated += e.dissipated_j(s);
-        friction += crate::element::Element::friction_j(s);
-    }
-    friction += d.detector.dropped_friction_j;
-    friction += d
-        .detector
-        .touches
-        .iter()
-        .map(|t| t.state.friction_j)
-        .sum::<f64>();
+/// Updates the account after a step from the force pass's totals.
+pub fn account(
+    d: &mut Dynamics<'_>,
+    totals: super::forces::Totals,
+    moved: super::integrate::Advanced,
+) {
+    let touching: f64 = d.detector.touches.iter().map(|t| t.state.friction_j).sum();
     d.energy = Energy {
         kinetic_j: moved.kinetic_j,
-        strain_j,
-        dissipated_j: dissipated,
-        friction_j: friction,
+        strain_j: totals.strain_j,
+        dissipated_j: totals.dissipated_j,
+        friction_j: totals.friction_j + d.detector.dropped_friction_j + touching,
         damping_j: d.energy.damping_j + moved.damping_j,
     };
 }

@@ -11,6 +11,7 @@ pub mod contacts;
 pub mod energy;
 pub mod forces;
 pub mod integrate;
+pub mod lattice;
 pub mod servo;
 pub mod timestep;
 
@@ -19,6 +20,23 @@ use crate::error::{DemError, require_non_negative, require_positive};
 use crate::model::Assembly;
 
 pub use energy::Energy;
+
+/// Maps `f` over the tasks on the rayon pool, in order, or on this thread when the pool has
+/// one thread: handing each step's work to a lone worker and back costs more than a small
+/// step. The results are the same either way.
+pub(crate) fn map_tasks<I, T, F>(tasks: Vec<I>, f: F) -> Vec<T>
+where
+    I: Send,
+    T: Send,
+    F: Fn(I) -> T + Sync + Send,
+{
+    if rayon::current_num_threads() == 1 {
+        tasks.into_iter().map(f).collect()
+    } else {
+        use rayon::prelude::*;
+        tasks.into_par_iter().map(f).collect()
+    }
+}
 
 /// Settings of the explicit integration.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -38,6 +56,10 @@ pub struct ExplicitSettings {
     /// Largest fraction of the smallest radius a particle may travel in one step (–): the
     /// step shrinks below the critical one for fast particles, so nothing tunnels.
     pub max_travel: f64,
+    /// Consecutive particles per block of the parallel force pass, and elements per task (–).
+    /// Fixed here and not by the thread count, so every sum runs in the same order on any
+    /// number of threads.
+    pub block_particles: usize,
 }
 
 impl Default for ExplicitSettings {
@@ -50,6 +72,7 @@ impl Default for ExplicitSettings {
             density_scale: 1.0,
             contact: None,
             max_travel: 0.1,
+            block_particles: 2048,
         }
     }
 }
@@ -72,6 +95,12 @@ impl ExplicitSettings {
         require_positive("explicit.density_kg_m3", self.density_kg_m3)?;
         require_positive("explicit.density_scale", self.density_scale)?;
         require_positive("explicit.max_travel", self.max_travel)?;
+        if self.block_particles == 0 {
+            return Err(DemError::invalid(
+                "explicit.block_particles",
+                "must be at least 1",
+            ));
+        }
         if let Some(c) = &self.contact {
             c.validate("explicit.contact")?;
         }
@@ -119,8 +148,11 @@ pub struct Dynamics<'a> {
     pub assembly: &'a Assembly,
     /// Nonlinear elements (cohesive bonds, contacts).
     pub elements: &'a [Element],
-    /// Element history, committed every step.
-    pub states: Vec<ElementState>,
+    /// The elements in the lattice's block order.
+    pub block_elements: Vec<Element>,
+    /// Element history in the lattice's block order, committed every step; see
+    /// [`Self::states`] for the elements' own order.
+    pub element_states: Vec<ElementState>,
     /// Settings.
     pub settings: ExplicitSettings,
     /// Mass of each particle (kg).
@@ -150,6 +182,8 @@ pub struct Dynamics<'a> {
     pub energy: Energy,
     /// Resultant of the springs on each particle at the last step's start (N, N·m).
     pub force: Dofs,
+    /// The linear bonds laid out for the force pass.
+    pub lattice: lattice::Lattice,
 }
 
 impl<'a> Dynamics<'a> {
@@ -177,7 +211,8 @@ impl<'a> Dynamics<'a> {
         let mut d = Self {
             assembly,
             elements,
-            states: elements.iter().map(Element::initial_state).collect(),
+            block_elements: Vec::new(),
+            element_states: Vec::new(),
             settings,
             mass_kg,
             inertia_kg_m2,
@@ -197,7 +232,19 @@ impl<'a> Dynamics<'a> {
             steps: 0,
             energy: Energy::default(),
             force: Dofs::zeros(n),
+            lattice: lattice::Lattice::new(assembly, elements, settings.block_particles),
         };
+        d.block_elements = d
+            .lattice
+            .element_order
+            .iter()
+            .map(|&k| elements[k])
+            .collect();
+        d.element_states = d
+            .block_elements
+            .iter()
+            .map(Element::initial_state)
+            .collect();
         let stiffness = timestep::particle_stiffness(&d);
         d.critical_damping = stiffness
             .iter()
@@ -225,16 +272,22 @@ impl<'a> Dynamics<'a> {
     pub fn step(&mut self) {
         contacts::refresh(self);
         self.last_dt_s = timestep::limited(self);
-        let f = forces::compute(self);
-        let moved = integrate::advance(self, &f.force);
-        self.states = f.states;
-        self.force = f.force;
-        for (t, s) in self.detector.touches.iter_mut().zip(&f.touch_states) {
-            t.state = *s;
-        }
+        let totals = forces::update(self);
+        let force = std::mem::take(&mut self.force);
+        let moved = integrate::advance(self, &force);
+        self.force = force;
         contacts::accumulate_shear(self);
-        energy::account(self, f.strain_j, moved);
+        energy::account(self, totals, moved);
         self.steps += 1;
+    }
+
+    /// The element states in the elements' own order.
+    pub fn states(&self) -> Vec<ElementState> {
+        let mut out: Vec<ElementState> = self.elements.iter().map(Element::initial_state).collect();
+        for (slot, &k) in self.lattice.element_order.iter().enumerate() {
+            out[k] = self.element_states[slot];
+        }
+        out
     }
 
     /// Total linear momentum (kg·m/s).

@@ -209,7 +209,7 @@ pub fn run(
             .sum()
     };
     let mut records = vec![ServoRecord::default()];
-    let mut was_failed = failed(d.elements, &d.states);
+    let mut was_failed = failed(d.elements, &d.states());
     let mut failures = Vec::new();
     let (mut delta_m, mut work_j, mut peak_n) = (0.0_f64, 0.0, 0.0_f64);
     let (mut ks_pre, mut ks_all) = (0.0_f64, 0.0_f64);
@@ -276,7 +276,8 @@ pub fn run(
         let done_cmod = cmod_m >= settings.max_cmod_m;
         {
             next_record_m = cmod_m + settings.record_every_m;
-            let now_failed = failed(d.elements, &d.states);
+            let states = d.states();
+            let now_failed = failed(d.elements, &states);
             for (k, (a, b)) in was_failed.iter().zip(&now_failed).enumerate() {
                 if *b && !*a {
                     failures.push(Failure {
@@ -284,7 +285,7 @@ pub fn run(
                         step: d.steps,
                         cmod_m,
                         force_n,
-                        shear_share: match d.states[k] {
+                        shear_share: match states[k] {
                             ElementState::Cohesive(s) => s.shear_share_at_failure,
                             ElementState::Contact(_) => 0.0,
                         },

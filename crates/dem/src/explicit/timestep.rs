@@ -53,8 +53,9 @@ pub fn limited(d: &Dynamics<'_>) -> f64 {
         d.v.x
             .iter()
             .zip(&d.v.y)
-            .map(|(a, b)| a.hypot(*b))
-            .fold(0.0, f64::max);
+            .map(|(a, b)| a * a + b * b)
+            .fold(0.0, f64::max)
+            .sqrt();
     if v_max > 0.0 {
         d.dt_s.min(d.settings.max_travel * d.min_radius_m / v_max)
     } else {
