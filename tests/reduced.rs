@@ -135,8 +135,10 @@ fn condensation_cache_is_reused_for_strength_gf_and_e_and_invalidated_by_poisson
         .summary;
     let (rms, worst) =
         fracfit_specimen::simulate::curve_difference_pct(&fresh.curve, &stiffer.curve);
+    // Agreement to the solver's tolerance: the chord steps may take another path to it when
+    // the operators differ by rounding (a wrong scaling would be off by percents).
     assert!(
-        worst < 1e-6,
+        worst < 1e-3,
         "rescaled against fresh operator: RMS {rms} %, worst {worst} % of peak"
     );
     assert!(stiffer.peak_force_n != first.peak_force_n);

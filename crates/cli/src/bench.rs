@@ -58,18 +58,33 @@ pub struct Row {
     pub reference: String,
 }
 
-fn run_level(radius_mm: f64, level: &str, extra: &[String]) -> anyhow::Result<Summary> {
+/// How a level's run is stepped.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Steps {
+    /// The same fine steps for every level, so the errors measure the level and not its step
+    /// control.
+    Fine,
+    /// The scene's own step control: what a user's run (and a calibration) takes.
+    Scene,
+}
+
+fn run_level(
+    radius_mm: f64,
+    level: &str,
+    steps: Steps,
+    extra: &[String],
+) -> anyhow::Result<Summary> {
     let text = include_str!("../../../examples/dct_homogeneous.json");
     let mut set = vec![
         format!("packing.radius_mm={radius_mm}"),
         format!("solver.level={level}"),
-        // The same fine steps for every level, so the errors measure the level and not
-        // its step control.
-        "solver.max_step_mm=0.005".into(),
     ];
+    if steps == Steps::Fine {
+        set.push("solver.max_step_mm=0.005".into());
+    }
     set.extend_from_slice(extra);
     let scene = Scene::parse(text, &set)?;
-    eprintln!("bench: R = {radius_mm} mm, {level} level …");
+    eprintln!("bench: R = {radius_mm} mm, {level} level, {set:?} …");
     Ok(simulate(&scene, &mut |_| {})?.summary)
 }
 
@@ -77,50 +92,114 @@ fn pct(a: f64, reference: f64) -> f64 {
     100.0 * (a / reference - 1.0)
 }
 
+/// Levels run on one scene; the first is the reference of the others.
+struct Group {
+    radius_mm: f64,
+    levels: Vec<(String, Summary)>,
+    reference: String,
+    up_to_mm: f64,
+}
+
+impl Group {
+    fn rows(&self) -> Vec<Row> {
+        let base = truncated(&self.levels[0].1.curve, self.up_to_mm);
+        self.levels
+            .iter()
+            .map(|(name, s)| {
+                let curve = truncated(&s.curve, self.up_to_mm);
+                Row {
+                    level: name.clone(),
+                    radius_mm: self.radius_mm,
+                    particles: s.particles,
+                    bonds: s.bonds,
+                    dofs_iterated: s.unknowns,
+                    setup_s: s.setup_s,
+                    solve_s: s.wall_s - s.setup_s,
+                    peak_force_err_pct: pct(peak(&curve), peak(&base)),
+                    curve_rms_err_pct: curve_difference_pct(&base, &curve).0,
+                    gf_err_pct: pct(area(&curve), area(&base)),
+                    reference: self.reference.clone(),
+                }
+            })
+            .collect()
+    }
+}
+
+/// The ligament levels at one radius, with the explicit reference first where it runs.
+fn ligament_group(r: f64, explicit_mm: f64) -> anyhow::Result<Group> {
+    let mut levels = vec![
+        (
+            "quasi-static full".to_string(),
+            run_level(r, "full", Steps::Fine, &[])?,
+        ),
+        (
+            "quasi-static reduced".to_string(),
+            run_level(r, "reduced", Steps::Fine, &[])?,
+        ),
+        (
+            "quasi-static reduced, own steps".to_string(),
+            run_level(r, "reduced", Steps::Scene, &[])?,
+        ),
+    ];
+    if r == 1.0 && explicit_mm > 0.0 {
+        let extra = [
+            format!("loading.max_cmod_mm={explicit_mm}"),
+            "explicit.cmod_per_step_um=0.0015".to_string(),
+        ];
+        let explicit = run_level(r, "explicit", Steps::Fine, &extra)?;
+        levels.insert(0, ("explicit".to_string(), explicit));
+        return Ok(Group {
+            radius_mm: r,
+            levels,
+            reference: format!("explicit (CMOD ≤ {explicit_mm} mm)"),
+            up_to_mm: explicit_mm,
+        });
+    }
+    Ok(Group {
+        radius_mm: r,
+        levels,
+        reference: "quasi-static full".to_string(),
+        up_to_mm: f64::INFINITY,
+    })
+}
+
+/// The `"everywhere"` region at R = 1.0 mm: full against reduced with a growing region.
+fn everywhere_group() -> anyhow::Result<Group> {
+    let set = ["fracture_region=everywhere".to_string()];
+    Ok(Group {
+        radius_mm: 1.0,
+        levels: vec![
+            (
+                "quasi-static full, everywhere".to_string(),
+                run_level(1.0, "full", Steps::Fine, &set)?,
+            ),
+            (
+                "quasi-static reduced, everywhere".to_string(),
+                run_level(1.0, "reduced", Steps::Fine, &set)?,
+            ),
+        ],
+        reference: "quasi-static full, everywhere".to_string(),
+        up_to_mm: f64::INFINITY,
+    })
+}
+
 /// Runs the benchmark.
 pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     let radii: &[f64] = if args.quick { &[1.0] } else { &[1.0, 0.35] };
-    let mut rows = Vec::new();
     let explicit_mm = args
         .explicit_cmod_mm
         .unwrap_or(if args.quick { 0.0 } else { 0.5 });
     if !(explicit_mm.is_finite() && explicit_mm >= 0.0) {
         anyhow::bail!("--explicit-cmod-mm: {explicit_mm} is not a CMOD ≥ 0 mm");
     }
+    let mut groups = Vec::new();
     for &r in radii {
-        let mut levels = vec![
-            ("quasi-static full", run_level(r, "full", &[])?),
-            ("quasi-static reduced", run_level(r, "reduced", &[])?),
-        ];
-        if r == 1.0 && explicit_mm > 0.0 {
-            let extra = [
-                format!("loading.max_cmod_mm={explicit_mm}"),
-                "explicit.cmod_per_step_um=0.0015".to_string(),
-            ];
-            levels.insert(0, ("explicit", run_level(r, "explicit", &extra)?));
-        }
-        let (reference, up_to_mm) = match levels[0] {
-            ("explicit", _) => (format!("explicit (CMOD ≤ {explicit_mm} mm)"), explicit_mm),
-            _ => ("quasi-static full".to_string(), f64::INFINITY),
-        };
-        let base = truncated(&levels[0].1.curve, up_to_mm);
-        for (name, s) in &levels {
-            let curve = truncated(&s.curve, up_to_mm);
-            rows.push(Row {
-                level: (*name).into(),
-                radius_mm: r,
-                particles: s.particles,
-                bonds: s.bonds,
-                dofs_iterated: s.unknowns,
-                setup_s: s.setup_s,
-                solve_s: s.wall_s - s.setup_s,
-                peak_force_err_pct: pct(peak(&curve), peak(&base)),
-                curve_rms_err_pct: curve_difference_pct(&base, &curve).0,
-                gf_err_pct: pct(area(&curve), area(&base)),
-                reference: reference.clone(),
-            });
+        groups.push(ligament_group(r, explicit_mm)?);
+        if r == 1.0 && !args.quick {
+            groups.push(everywhere_group()?);
         }
     }
+    let rows: Vec<Row> = groups.iter().flat_map(Group::rows).collect();
     if let Some(path) = &args.plot {
         std::fs::write(path, scatter(&rows))
             .with_context(|| format!("cannot write {}", path.display()))?;
@@ -129,8 +208,14 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(&rows)?);
         return Ok(());
     }
+    print_table(&rows);
+    print_ratios(&rows, explicit_mm);
+    Ok(())
+}
+
+fn print_table(rows: &[Row]) {
     println!(
-        "{:<22} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}  reference",
+        "{:<34} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}  reference",
         "level",
         "R mm",
         "particles",
@@ -142,9 +227,9 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
         "RMS %pk",
         "Gf %"
     );
-    for r in &rows {
+    for r in rows {
         println!(
-            "{:<22} {:>6} {:>9} {:>9} {:>9} {:>9.2} {:>9.3} {:>9.4} {:>9.4} {:>9.4}  {}",
+            "{:<34} {:>6} {:>9} {:>9} {:>9} {:>9.2} {:>9.3} {:>9.4} {:>9.4} {:>9.4}  {}",
             r.level,
             r.radius_mm,
             r.particles,
@@ -158,6 +243,10 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
             r.reference
         );
     }
+}
+
+/// Speed ratios between rows of the same run.
+fn print_ratios(rows: &[Row], explicit_mm: f64) {
     for r in [1.0, 0.35] {
         let find = |level: &str| {
             rows.iter()
@@ -172,6 +261,14 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
             full.solve_s / reduced.solve_s.max(1e-9),
             full.solve_s / (reduced.solve_s + reduced.setup_s).max(1e-9)
         );
+        if let Some(own) = find("quasi-static reduced, own steps") {
+            println!(
+                "R = {r} mm: with its own step control the reduced run takes {:.3} s after the \
+                 condensation, {:.0}× faster than the full one at fine steps",
+                own.solve_s,
+                full.solve_s / own.solve_s.max(1e-9)
+            );
+        }
         if let Some(explicit) = find("explicit") {
             println!(
                 "R = {r} mm: to CMOD {explicit_mm} mm the explicit run took {:.1} s, {:.0}× the \
@@ -181,7 +278,6 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
             );
         }
     }
-    Ok(())
 }
 
 /// The part of a curve up to CMOD `x_mm`.

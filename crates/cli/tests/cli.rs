@@ -288,7 +288,7 @@ fn bench_quick_json_has_the_documented_keys_and_a_small_reduced_error() {
     );
     let rows: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
     let rows = rows.as_array().expect("rows");
-    assert_eq!(rows.len(), 2);
+    assert_eq!(rows.len(), 3);
     for key in [
         "level",
         "radius_mm",
@@ -303,16 +303,17 @@ fn bench_quick_json_has_the_documented_keys_and_a_small_reduced_error() {
     ] {
         assert!(rows.iter().all(|r| !r[key].is_null()), "missing {key}");
     }
-    let reduced = &rows[1];
-    assert_eq!(reduced["level"], "quasi-static reduced");
-    assert!(reduced["curve_rms_err_pct"].as_f64().expect("number") <= 0.1);
-    assert!(
-        reduced["peak_force_err_pct"]
-            .as_f64()
-            .expect("number")
-            .abs()
-            <= 0.1
-    );
+    // The reduced level at the bench's fine steps, and with the scene's own step control.
+    for (row, level) in [
+        (1, "quasi-static reduced"),
+        (2, "quasi-static reduced, own steps"),
+    ] {
+        let reduced = &rows[row];
+        assert_eq!(reduced["level"], level);
+        let number = |key: &str| reduced[key].as_f64().expect("number");
+        assert!(number("curve_rms_err_pct") <= 0.1, "{reduced}");
+        assert!(number("peak_force_err_pct").abs() <= 0.1, "{reduced}");
+    }
 }
 
 #[test]

@@ -25,7 +25,7 @@ use crate::DOFS_PER_PARTICLE;
 use crate::SpringStiffness;
 use crate::contact::Response;
 use crate::dofs::{DofMap, Slot};
-use crate::element::{Element, ElementState};
+use crate::element::{Element, ElementLaw, ElementState};
 use crate::error::DemError;
 use crate::factor::Factor;
 use crate::kinematics::BondGeometry;
@@ -36,6 +36,8 @@ use crate::quasi_static::{Level, LevelInput, LevelOutput, Problem, gauge_vector}
 
 /// Newton iterations before a step falls back to secant iterations.
 const NEWTON_ITERATIONS: usize = 8;
+/// A chord step is taken while each iteration cuts the residual to at most this share.
+const CHORD_CONTRACTION: f64 = 0.25;
 
 /// Columns solved together when condensing.
 const BATCH: usize = 48;
@@ -75,6 +77,12 @@ struct Recovery {
 }
 
 impl Condensed {
+    /// Column `j` of the compliance A, read as its row: A = B·K0⁻¹·Bᵀ is symmetric, and rows
+    /// are contiguous.
+    pub fn column(&self, j: usize) -> &[f64] {
+        &self.a[j * self.size..(j + 1) * self.size]
+    }
+
     /// Global displacements at element variables `delta` and load `load_n`, the elements
     /// being in `states` (one sparse solve).
     pub fn displacement(
@@ -298,11 +306,18 @@ pub fn condense(problem: &Problem<'_>) -> Result<Condensed, DemError> {
 #[derive(Debug)]
 pub struct ReducedLevel<'a> {
     condensed: &'a Condensed,
+    /// The operator iterated: the condensed one, with the nominal springs of failed, open
+    /// bonds taken out (rank-2 updates) so they leave the dense active-set system.
+    operator: std::borrow::Cow<'a, Condensed>,
+    /// Bonds taken out of `operator`.
+    released: Vec<bool>,
     elements: &'a [Element],
     /// Condensed bonds to watch, if any.
     pub monitor: Option<Monitor>,
     /// Factorisations of the active-set system.
     factorisations: usize,
+    /// The last factored system, reused while it contracts (also into the next step).
+    chord: Option<Chord>,
 }
 
 impl<'a> ReducedLevel<'a> {
@@ -324,9 +339,12 @@ impl<'a> ReducedLevel<'a> {
         }
         Ok(Self {
             condensed,
+            operator: std::borrow::Cow::Borrowed(condensed),
+            released: vec![false; elements.len()],
             elements,
             monitor: None,
             factorisations: 0,
+            chord: None,
         })
     }
 }
@@ -406,9 +424,14 @@ impl Level for ReducedLevel<'_> {
         self.condensed.size
     }
 
-    fn set_stale(&mut self, _stale: bool) {}
+    fn set_stale(&mut self, stale: bool) {
+        if stale {
+            self.chord = None;
+        }
+    }
 
     fn committed(&mut self, out: &LevelOutput) {
+        self.release_failed(out);
         if let Some(m) = self.monitor.as_mut() {
             let u = self
                 .condensed
@@ -426,7 +449,27 @@ impl Level for ReducedLevel<'_> {
     }
 
     fn solve_step(&mut self, input: LevelInput<'_>) -> Result<LevelOutput, StepFailure> {
-        let c = self.condensed;
+        // The residual in force with the condensed springs (a released bond's too).
+        let scale = &self.condensed.d0;
+        let op = std::mem::replace(
+            &mut self.operator,
+            std::borrow::Cow::Borrowed(self.condensed),
+        );
+        let result = self.iterate(&op, scale, input);
+        self.operator = op;
+        result
+    }
+}
+
+impl ReducedLevel<'_> {
+    /// Newton (then secant with Anderson) iterations of one step on the operator `c`; the
+    /// residual is measured in force with the condensed nominal stiffnesses `scale`.
+    fn iterate(
+        &mut self,
+        c: &Condensed,
+        scale: &[f64],
+        input: LevelInput<'_>,
+    ) -> Result<LevelOutput, StepFailure> {
         let n = c.size;
         let LevelInput {
             target_m,
@@ -437,6 +480,7 @@ impl Level for ReducedLevel<'_> {
             max_iterations,
         } = input;
         let mut aa = Anderson::new(6);
+        let mut chord = self.chord.take();
         let mut mode = Linearisation::Tangent;
         let mut residual_n = f64::INFINITY;
         let mut rising = 0;
@@ -451,13 +495,12 @@ impl Level for ReducedLevel<'_> {
             let vars: Vec<usize> = active.iter().flat_map(|&k| [2 * k, 2 * k + 1]).collect();
             // R1 = δ − Pα + A·G (over the active columns of G), R2 = P·c0 − γᵀG − c*.
             let mut r1: Vec<f64> = (0..n).map(|i| delta[i] - p * c.alpha[i]).collect();
-            for (i, ri) in r1.iter_mut().enumerate() {
-                let row = &c.a[i * n..(i + 1) * n];
-                *ri += vars.iter().map(|&j| row[j] * g[j]).sum::<f64>();
+            for &j in &vars {
+                axpy(&mut r1, g[j], c.column(j));
             }
             let r2 = p * c.c0 - vars.iter().map(|&j| c.gamma[j] * g[j]).sum::<f64>() - target_m;
             let previous_n = residual_n;
-            residual_n = (0..n).map(|i| (c.d0[i] * r1[i]).abs()).fold(0.0, f64::max);
+            residual_n = (0..n).map(|i| (scale[i] * r1[i]).abs()).fold(0.0, f64::max);
             if !residual_n.is_finite() || !p.is_finite() {
                 return Err(StepFailure::NotConverged { residual_n });
             }
@@ -469,6 +512,7 @@ impl Level for ReducedLevel<'_> {
                     p * c.beta0 - vars.iter().map(|&j| c.alpha[j] * g[j]).sum::<f64>();
                 let dgd: f64 = (0..n).map(|i| delta[i] * (g[i] + c.d0[i] * delta[i])).sum();
                 let bulk_j = 0.5 * (p * load_point_m - dgd);
+                self.chord = chord;
                 return Ok(LevelOutput {
                     z: delta,
                     load_n: p,
@@ -493,13 +537,37 @@ impl Level for ReducedLevel<'_> {
                 mode = Linearisation::Secant;
                 continue;
             }
-            let (ds, dp) = self.active_step(&active, &ev.blocks, &r1, r2)?;
+            // Within a step, a tangent that still contracts the residual well is kept (a
+            // chord step): it saves refactoring the dense system on every iteration.
+            let contracting = residual_n <= CHORD_CONTRACTION * previous_n;
+            // Only over cohesive bonds: a contact opening or sliding is not smooth, and an old
+            // tangent can then settle on another branch (a frictionless SE(B) did).
+            let smooth = active
+                .iter()
+                .all(|&k| matches!(self.elements[k].law, ElementLaw::Cohesive(_)));
+            let keep = mode == Linearisation::Tangent
+                && smooth
+                && contracting
+                && chord.as_ref().is_some_and(|c| c.active == active);
+            if !keep {
+                chord = Some(self.factor_active(c, &active, &ev.blocks)?);
+            }
+            let Some(ch) = chord.as_ref() else {
+                return Err(StepFailure::NotConverged { residual_n });
+            };
+            let (ds, dp) = match ch.solve(&active, &r1, r2) {
+                Ok(step) => step,
+                Err(e) => {
+                    self.chord = None;
+                    return Err(e);
+                }
+            };
             // Inactive rows: Δδ_N = −R1_N − A_NS·(H_S Δδ_S) + α_N·ΔP.
             let hd: Vec<(usize, f64)> = active
                 .iter()
                 .enumerate()
                 .flat_map(|(q, &k)| {
-                    let b = ev.blocks[k];
+                    let b = ch.blocks[q];
                     let (x, y) = (ds[2 * q], ds[2 * q + 1]);
                     [
                         (2 * k, b[0][0] * x + b[0][1] * y),
@@ -507,12 +575,10 @@ impl Level for ReducedLevel<'_> {
                     ]
                 })
                 .collect();
-            let mut step: Vec<f64> = (0..n)
-                .map(|i| {
-                    let row = &c.a[i * n..(i + 1) * n];
-                    -r1[i] - hd.iter().map(|(j, v)| row[*j] * v).sum::<f64>() + c.alpha[i] * dp
-                })
-                .collect();
+            let mut step: Vec<f64> = (0..n).map(|i| -r1[i] + c.alpha[i] * dp).collect();
+            for &(j, v) in &hd {
+                axpy(&mut step, -v, c.column(j));
+            }
             for (&j, d) in vars.iter().zip(&ds) {
                 step[j] = *d;
             }
@@ -535,28 +601,162 @@ impl Level for ReducedLevel<'_> {
 }
 
 impl ReducedLevel<'_> {
-    /// Solves the bordered active-set system for (Δδ_S, ΔP), H_S block-diagonal:
-    /// (I + A_SS·H_S)Δδ_S − α_S ΔP = −R1_S,  −γ_Sᵀ·H_S·Δδ_S + c0 ΔP = −R2.
-    fn active_step(
-        &mut self,
-        active: &[usize],
-        blocks: &[[[f64; 2]; 2]],
-        r1: &[f64],
-        r2: f64,
-    ) -> Result<(Vec<f64>, f64), StepFailure> {
-        let c = self.condensed;
-        let n = c.size;
+    /// Takes the nominal springs of failed bonds and contacts that stand open out of the
+    /// iterated operator: they carry nothing, so they would only grow the dense active-set
+    /// system. One that closes again comes back as active, its spring then wholly its
+    /// deviation.
+    fn release_failed(&mut self, out: &LevelOutput) {
+        let mut changed = false;
+        for (k, (e, st)) in self.elements.iter().zip(&out.states).enumerate() {
+            // Failed bonds and open contacts; an intact bond at zero opening carries nothing
+            // either, but it will.
+            let open = match e.law {
+                ElementLaw::Cohesive(_) => e.is_failed(st),
+                ElementLaw::Contact(_) => true,
+            };
+            if self.released[k] || !open {
+                continue;
+            }
+            let (r, _) = e.evaluate_relative(out.z[2 * k], out.z[2 * k + 1], *st);
+            if r.normal_n != 0.0 || r.shear_n != 0.0 {
+                continue;
+            }
+            if release(self.operator.to_mut(), k) {
+                self.released[k] = true;
+                changed = true;
+            }
+        }
+        if changed {
+            self.chord = None;
+        }
+    }
+}
+
+/// Sets element `k`'s nominal springs in `c` to zero by Woodbury's identity: with E the
+/// springs (those that are not zero already), A_k the columns of A on them and
+/// M = (E⁻¹ − A_kk)⁻¹, A' = A + A_k·M·A_kᵀ, α' = α + A_k·M·α_k, γ' = γ + A_k·M·γ_k,
+/// c0' = c0 + γ_kᵀ·M·α_k and β0' = β0 + α_kᵀ·M·α_k. Returns false (and changes nothing) if
+/// the rest of the body would be unstable without them.
+fn release(c: &mut Condensed, k: usize) -> bool {
+    let n = c.size;
+    let comps: Vec<usize> = [2 * k, 2 * k + 1]
+        .into_iter()
+        .filter(|&i| c.d0[i] > 0.0)
+        .collect();
+    let at = |i: usize, j: usize| c.a[i * n + j];
+    // S = E⁻¹ − A_kk, inverted in closed form (1×1 or 2×2).
+    let m: Vec<Vec<f64>> = match comps.as_slice() {
+        [] => return false,
+        &[p] => {
+            let s = 1.0 / c.d0[p] - at(p, p);
+            if !(s.is_finite() && s > 1e-12 / c.d0[p]) {
+                return false;
+            }
+            vec![vec![1.0 / s]]
+        }
+        &[p, q] => {
+            let s = [
+                [1.0 / c.d0[p] - at(p, p), -at(p, q)],
+                [-at(q, p), 1.0 / c.d0[q] - at(q, q)],
+            ];
+            let det = s[0][0] * s[1][1] - s[0][1] * s[1][0];
+            if !(det.is_finite() && s[0][0] > 0.0 && det > 1e-12 * (s[0][0] * s[1][1]).abs()) {
+                return false;
+            }
+            vec![
+                vec![s[1][1] / det, -s[0][1] / det],
+                vec![-s[1][0] / det, s[0][0] / det],
+            ]
+        }
+        _ => return false,
+    };
+    let u: Vec<Vec<f64>> = comps.iter().map(|&p| c.column(p).to_vec()).collect();
+    let times_m = |x: &[f64]| -> Vec<f64> {
+        m.iter()
+            .map(|row| row.iter().zip(x).map(|(a, b)| a * b).sum())
+            .collect()
+    };
+    let alpha_k: Vec<f64> = comps.iter().map(|&p| c.alpha[p]).collect();
+    let gamma_k: Vec<f64> = comps.iter().map(|&p| c.gamma[p]).collect();
+    let (ma, mg) = (times_m(&alpha_k), times_m(&gamma_k));
+    let dot = |a: &[f64], b: &[f64]| -> f64 { a.iter().zip(b).map(|(x, y)| x * y).sum() };
+    for i in 0..n {
+        let ui: Vec<f64> = u.iter().map(|col| col[i]).collect();
+        let w = times_m(&ui);
+        let row = &mut c.a[i * n..(i + 1) * n];
+        for (col, wl) in u.iter().zip(&w) {
+            axpy(row, *wl, col);
+        }
+        c.alpha[i] += dot(&ui, &ma);
+        c.gamma[i] += dot(&ui, &mg);
+    }
+    c.c0 += dot(&gamma_k, &ma);
+    c.beta0 += dot(&alpha_k, &ma);
+    for p in comps {
+        c.d0[p] = 0.0;
+    }
+    true
+}
+
+/// y += a·x.
+fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += a * xi;
+    }
+}
+
+/// The factored active-set system of one linearisation, kept while its tangent contracts.
+#[derive(Debug)]
+struct Chord {
+    active: Vec<usize>,
+    /// The 2×2 blocks it was built with, by position in `active`.
+    blocks: Vec<[[f64; 2]; 2]>,
+    lu: faer::linalg::solvers::PartialPivLu<f64>,
+}
+
+impl Chord {
+    /// (Δδ_S, ΔP) for residuals `r1`, `r2`.
+    fn solve(&self, active: &[usize], r1: &[f64], r2: f64) -> Result<(Vec<f64>, f64), StepFailure> {
         let s = 2 * active.len();
         let var = |q: usize| 2 * active[q / 2] + q % 2;
+        let mut rhs = Mat::<f64>::from_fn(s + 1, 1, |r, _| if r < s { -r1[var(r)] } else { -r2 });
+        self.lu.solve_in_place(rhs.as_mut());
+        let ds: Vec<f64> = (0..s).map(|r| rhs[(r, 0)]).collect();
+        let dp = rhs[(s, 0)];
+        if !dp.is_finite() || ds.iter().any(|v| !v.is_finite()) {
+            return Err(StepFailure::NotConverged {
+                residual_n: f64::INFINITY,
+            });
+        }
+        Ok((ds, dp))
+    }
+}
+
+impl ReducedLevel<'_> {
+    /// Factors the bordered active-set system for (Δδ_S, ΔP), H_S block-diagonal:
+    /// (I + A_SS·H_S)Δδ_S − α_S ΔP = −R1_S,  −γ_Sᵀ·H_S·Δδ_S + c0 ΔP = −R2.
+    fn factor_active(
+        &mut self,
+        c: &Condensed,
+        active: &[usize],
+        blocks: &[[[f64; 2]; 2]],
+    ) -> Result<Chord, StepFailure> {
+        let s = 2 * active.len();
+        let var = |q: usize| 2 * active[q / 2] + q % 2;
+        let rows: Vec<usize> = (0..s).map(var).collect();
         let mut m = Mat::<f64>::zeros(s + 1, s + 1);
-        for r in 0..s {
-            let i = var(r);
-            for (q, &k) in active.iter().enumerate() {
-                let b = blocks[k];
-                let (a0, a1) = (c.a[i * n + 2 * k], c.a[i * n + 2 * k + 1]);
-                m[(r, 2 * q)] = a0 * b[0][0] + a1 * b[1][0];
-                m[(r, 2 * q + 1)] = a0 * b[0][1] + a1 * b[1][1];
+        // Column by column (faer is column-major); A's columns are read as its rows.
+        for (q, &k) in active.iter().enumerate() {
+            let b = blocks[k];
+            let (a0, a1) = (c.column(2 * k), c.column(2 * k + 1));
+            for (col, (h0, h1)) in [(2 * q, (b[0][0], b[1][0])), (2 * q + 1, (b[0][1], b[1][1]))] {
+                let mut out = m.col_mut(col);
+                for (r, &i) in rows.iter().enumerate() {
+                    out[r] = a0[i] * h0 + a1[i] * h1;
+                }
             }
+        }
+        for (r, &i) in rows.iter().enumerate() {
             m[(r, r)] += 1.0;
             m[(r, s)] = -c.alpha[i];
         }
@@ -567,17 +767,16 @@ impl ReducedLevel<'_> {
             m[(s, 2 * q + 1)] = -(g0 * b[0][1] + g1 * b[1][1]);
         }
         m[(s, s)] = c.c0;
-        let mut rhs = Mat::<f64>::from_fn(s + 1, 1, |r, _| if r < s { -r1[var(r)] } else { -r2 });
-        let lu = m.partial_piv_lu();
-        lu.solve_in_place(rhs.as_mut());
-        self.factorisations += 1;
-        let ds: Vec<f64> = (0..s).map(|r| rhs[(r, 0)]).collect();
-        let dp = rhs[(s, 0)];
-        if !dp.is_finite() || ds.iter().any(|v| !v.is_finite()) {
+        if m.col_iter().any(|col| col.iter().any(|v| !v.is_finite())) {
             return Err(StepFailure::NotConverged {
                 residual_n: f64::INFINITY,
             });
         }
-        Ok((ds, dp))
+        self.factorisations += 1;
+        Ok(Chord {
+            active: active.to_vec(),
+            blocks: active.iter().map(|&k| blocks[k]).collect(),
+            lu: m.partial_piv_lu(),
+        })
     }
 }

@@ -277,6 +277,39 @@ fn simulation(store: &Store, handle: &Handle, job: &Job) -> Outcome {
 mod tests {
     use super::{Outcome, guarded};
 
+    /// A lab curve is stored as JSON text and read back by the worker. Without serde_json's
+    /// `float_roundtrip` some readings came back one ulp off, so a calibration through the
+    /// service differed from `fracfit calibrate` on the same file in the last digits.
+    #[test]
+    fn regression_stored_curves_came_back_an_ulp_off_through_json() {
+        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+        let values: Vec<f64> = (0..20_000)
+            .map(|_| {
+                x = x
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                // Readings like a lab file's: CMOD in mm and force in kN, 17 digits.
+                (x >> 11) as f64 / (1u64 << 53) as f64 * 5.0
+            })
+            .collect();
+        let text = serde_json::to_value(&values)
+            .map(|v| v.to_string())
+            .unwrap_or_default();
+        let back: Vec<f64> = serde_json::from_str(&text).unwrap_or_default();
+        assert_eq!(back.len(), values.len());
+        let off = values
+            .iter()
+            .zip(&back)
+            .filter(|(a, b)| a.to_bits() != b.to_bits())
+            .count();
+        assert_eq!(
+            off,
+            0,
+            "{off} of {} values changed through JSON",
+            values.len()
+        );
+    }
+
     #[test]
     fn regression_a_panicking_job_body_killed_its_worker_and_left_the_job_running() {
         let out = guarded(|| panic!("index out of bounds"));

@@ -393,6 +393,8 @@ pub struct SolverSpec {
     pub max_iterations: usize,
     /// Largest force change per step as a fraction of the peak so far (–).
     pub max_force_change: f64,
+    /// Largest gap between the curve and a step's chord, as a fraction of the peak (–, 0 off).
+    pub max_curve_error: f64,
     /// Safety cap on steps.
     pub max_steps: usize,
     /// Reduced `"everywhere"`: half-width of the starting band about the crack line (mm).
@@ -413,6 +415,7 @@ impl Default for SolverSpec {
             tolerance: 1e-4,
             max_iterations: 60,
             max_force_change: 0.04,
+            max_curve_error: 3e-4,
             max_steps: 5000,
             band_mm: 3.0,
             growth_threshold: 0.8,
@@ -543,6 +546,12 @@ impl Scene {
         positive("solver.min_step_mm", s.min_step_mm)?;
         positive("solver.tolerance", s.tolerance)?;
         positive("solver.max_force_change", s.max_force_change)?;
+        if !(s.max_curve_error.is_finite() && s.max_curve_error >= 0.0) {
+            return Err(SceneError::field(
+                "solver.max_curve_error",
+                format!("must be a fraction ≥ 0, got {}", s.max_curve_error),
+            ));
+        }
         positive("solver.band_mm", s.band_mm)?;
         positive("solver.growth_threshold", s.growth_threshold)?;
         if s.max_iterations == 0 {

@@ -386,6 +386,7 @@ pub fn settings(scene: &Scene, model: &Model) -> Settings {
         tolerance_n: s.tolerance * model.max_strength_n,
         max_iterations: s.max_iterations,
         max_force_change: s.max_force_change,
+        max_curve_error: s.max_curve_error,
         max_steps: s.max_steps,
     }
 }

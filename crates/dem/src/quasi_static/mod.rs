@@ -65,6 +65,9 @@ pub struct Settings {
     pub max_iterations: usize,
     /// Largest change of force per step, as a fraction of the peak so far.
     pub max_force_change: f64,
+    /// Largest gap between the curve and the chord of one step, as a fraction of the peak so
+    /// far (0: no limit). Bounds the step where the slope turns, as at the peak.
+    pub max_curve_error: f64,
     /// Safety cap on the number of steps.
     pub max_steps: usize,
 }
@@ -80,6 +83,7 @@ impl Settings {
         require_positive("loading.stop_force", self.stop_force_n)?;
         require_positive("solver.tolerance", self.tolerance_n)?;
         require_positive("solver.max_force_change", self.max_force_change)?;
+        crate::error::require_non_negative("solver.max_curve_error", self.max_curve_error)?;
         if self.max_iterations == 0 || self.max_steps == 0 {
             return Err(DemError::invalid(
                 "solver.max_iterations",
@@ -227,6 +231,8 @@ struct Track {
     dx: Vec<f64>,
     dp: f64,
     last_step_m: f64,
+    /// Slope of the last accepted step (N/m), none before the first.
+    slope: Option<f64>,
     states: Vec<ElementState>,
 }
 
@@ -386,6 +392,7 @@ pub fn drive(
         dx: vec![0.0; n],
         dp: 0.0,
         last_step_m: settings.initial_step_m,
+        slope: None,
         states: elements.iter().map(Element::initial_state).collect(),
     };
     let mut records = vec![Record::default()];
@@ -474,12 +481,22 @@ pub fn drive(
         }
         track.dx = out.z.iter().zip(&track.x).map(|(a, b)| a - b).collect();
         track.dp = out.load_n - track.load_n;
+        let slope = track.dp / step;
+        let curvature = track
+            .slope
+            .map(|s| (slope - s).abs() / (0.5 * (step + track.last_step_m)));
+        track.slope = Some(slope);
         track.x = out.z;
         track.load_n = out.load_n;
         track.last_step_m = step;
         track.states = out.states;
         peak_n = peak_n.max(record.force_n);
         h = next_step(settings, step, out.iterations, track.dp.abs(), peak_n);
+        if let Some(k) = curvature.filter(|k| *k > 0.0 && settings.max_curve_error > 0.0) {
+            // A parabola of curvature κ lies κh²/8 off its chord over a step h.
+            let curved = (8.0 * settings.max_curve_error * peak_n / k).sqrt();
+            h = h.min(curved.max(0.25 * step)).max(settings.min_step_m);
+        }
         records.push(record);
         let past_peak = peak_n > settings.stop_force_n && record.force_n < peak_n;
         let fraction = if past_peak {

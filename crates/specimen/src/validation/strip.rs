@@ -148,6 +148,7 @@ pub fn run_strip(
         tolerance_n: 1e-5 * bonds.max_strength_n,
         max_iterations: 80,
         max_force_change: 0.02,
+        max_curve_error: 0.0,
         max_steps: 20_000,
     };
     let problem = quasi_static::Problem {
