@@ -1,6 +1,7 @@
-//! The explicit solver's core (issue 4, in progress): invariants of the dynamics on bonded
-//! blocks — momentum, energy with and without damping, thread-count independence, forces that
-//! are equal and opposite and vanish at zero displacement, and an open contact feels nothing.
+//! The explicit solver (issue 4): invariants of the dynamics on bonded blocks — momentum,
+//! energy with and without damping, thread-count independence, forces that are equal and
+//! opposite, vanish at zero displacement and match eqs. (3)–(4) for any block layout, an open
+//! contact feels nothing — and the servo-controlled specimens against quasi-static.
 
 use fracfit_dem::bond_law::{CohesiveLaw, CohesiveParameters, Softening};
 use fracfit_dem::cohesive::CohesiveBond;
@@ -445,44 +446,87 @@ fn servo_controlled_explicit_dct_follows_the_quasi_static_curve_before_the_peak(
     assert_eq!(e.time_steps, Some(x.time_steps));
 }
 
-/// The acceptance-size comparison (issue 4): DC(T) and SE(B) at R = 1.0 mm, ligament and
-/// everywhere, explicit against quasi-static to a CMOD past the peak. About 10 minutes per
-/// run on one core, so it is not in the suite: `cargo test --release -p fracfit-tests --test
-/// explicit -- --ignored --nocapture`.
-#[test]
-#[ignore = "about 40 minutes; run by hand, figures in the issue note"]
-fn explicit_matches_quasi_static_at_r_1_0_on_dct_and_seb_ligament_and_everywhere() {
-    let cases = [
-        ("dct_homogeneous.json", "ligament", 0.45, 0.001),
-        ("dct_homogeneous.json", "everywhere", 0.45, 0.001),
-        ("seb_gregoire2013.json", "ligament", 0.12, 0.0002),
-        ("seb_gregoire2013.json", "everywhere", 0.12, 0.0002),
+/// One acceptance-size comparison (issue 4): explicit against quasi-static at R = 1.0 mm to a
+/// CMOD past the peak, with the issue's bounds.
+fn acceptance_case(name: &str, region: &str, cmod_mm: f64, rate_um: f64) {
+    // The SE(B) reaches only 0.12 mm: finer records than the default 0.002 mm.
+    let record_mm = if name.starts_with("seb") {
+        0.0005
+    } else {
+        0.002
+    };
+    let set = [
+        "packing.radius_mm=1.0".to_string(),
+        format!("fracture_region={region}"),
+        format!("loading.max_cmod_mm={cmod_mm}"),
+        format!("explicit.cmod_per_step_um={rate_um}"),
+        format!("explicit.record_every_mm={record_mm}"),
     ];
-    for (name, region, cmod_mm, rate_um) in cases {
-        let set = [
-            "packing.radius_mm=1.0".to_string(),
-            format!("fracture_region={region}"),
-            format!("loading.max_cmod_mm={cmod_mm}"),
-            format!("explicit.cmod_per_step_um={rate_um}"),
-            "explicit.record_every_mm=0.0005".to_string(),
-        ];
-        let set: Vec<&str> = set.iter().map(String::as_str).collect();
-        let (e, q) = explicit_and_full(name, &set);
-        let x = e.explicit.expect("explicit info");
-        let peak = e.peak_force_n / q.peak_force_n - 1.0;
-        let at_peak = e.cmod_at_peak_mm / q.cmod_at_peak_mm - 1.0;
-        let gf = e.fracture_energy_astm_j_m2 / q.fracture_energy_astm_j_m2 - 1.0;
-        println!(
-            "{name} {region}: peak {:+.2} %, CMOD at peak {:+.2} %, Gf to CMOD {cmod_mm} mm \
-             {:+.2} %, kinetic/strain {:.3} %, energy balance {:.3} %, {} steps",
-            100.0 * peak,
-            100.0 * at_peak,
-            100.0 * gf,
-            100.0 * x.kinetic_to_strain_max_pre_peak,
-            100.0 * x.energy_balance_error,
-            x.time_steps
-        );
-        assert!(peak.abs() <= 0.03 && at_peak.abs() <= 0.05 && gf.abs() <= 0.05);
-        assert!(x.kinetic_to_strain_max_pre_peak < 0.01 && x.energy_balance_error <= 0.02);
-    }
+    let set: Vec<&str> = set.iter().map(String::as_str).collect();
+    let (e, q) = explicit_and_full(name, &set);
+    let x = e.explicit.expect("explicit info");
+    let peak = e.peak_force_n / q.peak_force_n - 1.0;
+    let at_peak = e.cmod_at_peak_mm / q.cmod_at_peak_mm - 1.0;
+    let gf = e.fracture_energy_astm_j_m2 / q.fracture_energy_astm_j_m2 - 1.0;
+    println!(
+        "{name} {region}: peak {:+.2} %, CMOD at peak {:+.2} %, Gf to CMOD {cmod_mm} mm \
+         {:+.2} %, kinetic/strain {:.3} %, energy balance {:.3} %, {} steps, {:.1} s",
+        100.0 * peak,
+        100.0 * at_peak,
+        100.0 * gf,
+        100.0 * x.kinetic_to_strain_max_pre_peak,
+        100.0 * x.energy_balance_error,
+        x.time_steps,
+        e.wall_s
+    );
+    assert!(
+        e.cmod_at_peak_mm < 0.9 * cmod_mm,
+        "the run must pass the peak"
+    );
+    assert!(peak.abs() <= 0.03, "peak {peak}");
+    assert!(at_peak.abs() <= 0.05, "CMOD at peak {at_peak}");
+    assert!(gf.abs() <= 0.05, "Gf {gf}");
+    assert!(x.kinetic_to_strain_max_pre_peak > 0.0 && x.kinetic_to_strain_max_pre_peak < 0.01);
+    assert!(x.energy_balance_error <= 0.02);
+}
+
+/// The pre-peak kinetic/strain maximum read 0: a dip of the start-up transient in the
+/// interval-mean force counted as the peak, before the indicator began counting.
+#[test]
+fn regression_a_start_up_dip_ended_the_pre_peak_indicator_before_it_counted() {
+    let set = [
+        "packing.radius_mm=1.5",
+        "loading.max_cmod_mm=0.03",
+        "explicit.cmod_per_step_um=0.0015",
+        "explicit.record_every_mm=0.0005",
+    ];
+    let mut scene = fracfit_tests::example_scene("dct_homogeneous.json", &set);
+    scene.solver.level = fracfit_specimen::scene::SolverLevel::Explicit;
+    let e = fracfit_specimen::simulate::simulate(&scene, &mut |_| {})
+        .expect("run")
+        .summary;
+    let x = e.explicit.expect("explicit info");
+    assert!(
+        x.kinetic_to_strain_max_pre_peak > 0.0,
+        "pre-peak indicator {}",
+        x.kinetic_to_strain_max_pre_peak
+    );
+}
+
+/// The acceptance-size DC(T) with the ligament region: about a minute on one core, so it is in
+/// the suite.
+#[test]
+fn explicit_matches_quasi_static_on_the_dct_ligament_at_r_1_0() {
+    acceptance_case("dct_homogeneous.json", "ligament", 0.45, 0.001);
+}
+
+/// The other acceptance-size cases: the DC(T) with bonds cohesive everywhere, and the SE(B)
+/// example both ways. About 8 minutes on one core together, so they are not in the suite:
+/// `cargo test --release -p fracfit-tests --test explicit -- --ignored --nocapture`.
+#[test]
+#[ignore = "about 8 minutes; run by hand, figures in the issue note"]
+fn explicit_matches_quasi_static_at_r_1_0_on_dct_everywhere_and_seb_both_regions() {
+    acceptance_case("dct_homogeneous.json", "everywhere", 0.45, 0.001);
+    acceptance_case("seb_gregoire2013.json", "ligament", 0.12, 0.0002);
+    acceptance_case("seb_gregoire2013.json", "everywhere", 0.12, 0.0002);
 }

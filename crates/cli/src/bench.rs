@@ -163,7 +163,8 @@ fn ligament_group(r: f64, explicit_mm: f64) -> anyhow::Result<Group> {
     })
 }
 
-/// The `"everywhere"` region at R = 1.0 mm: full against reduced with a growing region.
+/// The `"everywhere"` region at R = 1.0 mm: full at fine steps against reduced with a growing
+/// region at the scene's own steps.
 fn everywhere_group() -> anyhow::Result<Group> {
     let set = ["fracture_region=everywhere".to_string()];
     Ok(Group {
@@ -173,9 +174,10 @@ fn everywhere_group() -> anyhow::Result<Group> {
                 "quasi-static full, everywhere".to_string(),
                 run_level(1.0, "full", Steps::Fine, &set)?,
             ),
+            // The scene's own steps: each growth round reruns the whole curve.
             (
-                "quasi-static reduced, everywhere".to_string(),
-                run_level(1.0, "reduced", Steps::Fine, &set)?,
+                "quasi-static reduced, everywhere, own steps".to_string(),
+                run_level(1.0, "reduced", Steps::Scene, &set)?,
             ),
         ],
         reference: "quasi-static full, everywhere".to_string(),
@@ -215,7 +217,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
 
 fn print_table(rows: &[Row]) {
     println!(
-        "{:<34} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}  reference",
+        "{:<44} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}  reference",
         "level",
         "R mm",
         "particles",
@@ -229,7 +231,7 @@ fn print_table(rows: &[Row]) {
     );
     for r in rows {
         println!(
-            "{:<34} {:>6} {:>9} {:>9} {:>9} {:>9.2} {:>9.3} {:>9.4} {:>9.4} {:>9.4}  {}",
+            "{:<44} {:>6} {:>9} {:>9} {:>9} {:>9.2} {:>9.3} {:>9.4} {:>9.4} {:>9.4}  {}",
             r.level,
             r.radius_mm,
             r.particles,

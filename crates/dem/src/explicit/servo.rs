@@ -263,8 +263,10 @@ pub fn run(
         let force_n = interval.0 / interval.1 as f64;
         interval = (0.0, 0);
         peak_n = peak_n.max(force_n);
-        peak_passed |= force_n < 0.99 * peak_n;
         let counted = cmod_m >= 10.0 * settings.record_every_m;
+        // A dip of the start-up transient is not the peak: it would end the pre-peak count
+        // before it began.
+        peak_passed |= counted && force_n < 0.99 * peak_n;
         if counted {
             ks_all = ks_all.max(e.kinetic_to_strain());
         }
