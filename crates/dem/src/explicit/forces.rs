@@ -61,13 +61,9 @@ pub fn compute(d: &Dynamics<'_>) -> Forces {
     let mut states = d.element_states.clone();
     let mut touch_states = Vec::new();
     let totals = evaluate(d, &mut force, &mut states, &mut touch_states);
-    let mut ordered = states.clone();
-    for (slot, &k) in d.lattice.element_order.iter().enumerate() {
-        ordered[k] = states[slot];
-    }
     Forces {
         force,
-        states: ordered,
+        states: d.lattice.in_element_order(&states),
         totals,
         touch_states,
     }

@@ -183,6 +183,16 @@ impl Lattice {
         }
     }
 
+    /// Values kept in block order (`element_order`), put back in the elements' own order.
+    pub fn in_element_order<T: Copy>(&self, by_block: &[T]) -> Vec<T> {
+        // `element_order` is a permutation, so every slot of the copy is overwritten.
+        let mut out = by_block.to_vec();
+        for (slot, &k) in self.element_order.iter().enumerate() {
+            out[k] = by_block[slot];
+        }
+        out
+    }
+
     /// Number of linear bonds.
     pub fn len(&self) -> usize {
         self.cross.len() + self.inner.iter().map(Springs::len).sum::<usize>()

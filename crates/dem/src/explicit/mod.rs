@@ -283,11 +283,7 @@ impl<'a> Dynamics<'a> {
 
     /// The element states in the elements' own order.
     pub fn states(&self) -> Vec<ElementState> {
-        let mut out: Vec<ElementState> = self.elements.iter().map(Element::initial_state).collect();
-        for (slot, &k) in self.lattice.element_order.iter().enumerate() {
-            out[k] = self.element_states[slot];
-        }
-        out
+        self.lattice.in_element_order(&self.element_states)
     }
 
     /// Total linear momentum (kg·m/s).
