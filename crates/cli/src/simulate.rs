@@ -21,7 +21,7 @@ pub struct SimulateArgs {
     /// Override a field, e.g. `--set packing.radius_mm=1.0` (repeatable).
     #[arg(long = "set", value_name = "DOTTED.PATH=VALUE")]
     pub set: Vec<String>,
-    /// Solver level: `auto` (default: the cheapest exact one), `full`, `reduced` or
+    /// Solver level: `auto` (default: the cheapest exact one), `full`, `reduced`, `lazy` or
     /// `explicit` (the dynamic reference, servo-controlled); the same as
     /// `--set solver.level=…`.
     #[arg(long, value_name = "LEVEL")]

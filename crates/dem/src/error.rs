@@ -46,6 +46,17 @@ pub enum DemError {
         /// Largest residual force at the last iterate (N).
         residual_n: f64,
     },
+    /// The lazy reduced level needed more iterated variables than it may hold.
+    #[error(
+        "the lazy reduced level needs {variables} iterated variables, more than its limit of \
+         {limit} (solver.lazy_max_variables): too much of the specimen softens at once"
+    )]
+    ActiveSetLimit {
+        /// Variables it needed (two per element).
+        variables: usize,
+        /// The limit.
+        limit: usize,
+    },
     /// The solve produced a non-finite value.
     #[error("the solution is not finite at degree of freedom {dof}")]
     NonFinite {

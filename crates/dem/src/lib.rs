@@ -20,7 +20,8 @@
 //! - [`factor`]: sparse Cholesky with a reusable symbolic analysis (faer);
 //! - [`linear`]: sparse assembly and the direct linear static solve;
 //! - [`quasi_static`]: CMOD-controlled nonlinear equilibrium with energy bookkeeping;
-//! - [`reduced`]: the same problem condensed onto its nonlinear elements.
+//! - [`reduced`]: the same problem condensed onto its nonlinear elements: all of them, or
+//!   (lazily) only those that load, for a crack path not known in advance.
 
 pub mod bond_law;
 pub mod cohesive;

@@ -324,7 +324,9 @@ impl Default for LoadingSpec {
 #[serde(rename_all = "lowercase")]
 pub enum SolverLevel {
     /// The cheapest level that is exact for the scene: reduced for a `"ligament"` region,
-    /// full otherwise (the growing region is not yet fast enough to be the default).
+    /// full otherwise (neither the growing region nor the lazy level is faster there yet:
+    /// thousands of bonds soften at once, and their dense active-set system costs more than
+    /// the sparse full solve).
     #[default]
     Auto,
     /// Quasi-static on every particle's DOFs.
@@ -332,6 +334,10 @@ pub enum SolverLevel {
     /// Quasi-static condensed onto the cohesive bonds and contacts (exact when every other
     /// bond stays elastic, as on a `"ligament"`).
     Reduced,
+    /// Quasi-static condensed onto the elements that load, activated as they do (exact:
+    /// every element outside stays below `solver.lazy_activation` of its strength). Fast
+    /// where few bonds soften at once (brittle mixtures); on request only.
+    Lazy,
     /// The explicit dynamic reference (PFC-style), servo-controlled on CMOD.
     Explicit,
 }
@@ -403,7 +409,27 @@ pub struct SolverSpec {
     pub growth_threshold: f64,
     /// Reduced `"everywhere"`: most runs before giving up growing (the result says so).
     pub max_growth_rounds: usize,
+    /// Lazy level: an element whose force over strength passes this joins the iterated set.
+    pub lazy_watch: f64,
+    /// Lazy level: a step at whose end an element outside passes this is redone with it in.
+    pub lazy_activation: f64,
+    /// Lazy level: most iterated variables (two per element) before falling back to full.
+    pub lazy_max_variables: usize,
 }
+
+impl SolverSpec {
+    /// The lazy level's settings.
+    pub fn lazy(&self) -> fracfit_dem::reduced::LazySettings {
+        fracfit_dem::reduced::LazySettings {
+            watch: self.lazy_watch,
+            activation: self.lazy_activation,
+            max_variables: self.lazy_max_variables,
+        }
+    }
+}
+
+/// The lazy level's defaults, defined once in `dem`.
+const LAZY: fracfit_dem::reduced::LazySettings = fracfit_dem::reduced::LazySettings::DEFAULT;
 
 impl Default for SolverSpec {
     fn default() -> Self {
@@ -420,6 +446,9 @@ impl Default for SolverSpec {
             band_mm: 3.0,
             growth_threshold: 0.8,
             max_growth_rounds: 8,
+            lazy_watch: LAZY.watch,
+            lazy_activation: LAZY.activation,
+            lazy_max_variables: LAZY.max_variables,
         }
     }
 }
@@ -554,6 +583,7 @@ impl Scene {
         }
         positive("solver.band_mm", s.band_mm)?;
         positive("solver.growth_threshold", s.growth_threshold)?;
+        s.lazy().validate()?;
         if s.max_iterations == 0 {
             return Err(SceneError::field(
                 "solver.max_iterations",

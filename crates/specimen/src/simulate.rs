@@ -60,8 +60,12 @@ pub struct Summary {
     /// Runs of the reduced level (more than one when the region grew).
     pub growth_rounds: usize,
     /// Largest force over strength of the condensed bonds that could fail (a growing
-    /// region); below the threshold the reduction is exact for them.
+    /// region, or the lazy level's elements outside its iterated set at the end of each
+    /// step); below 1 the reduction is exact for them.
     pub max_utilisation_outside: Option<f64>,
+    /// Lazy level: iterated elements, redone steps, column solves and their time.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lazy: Option<LazySummary>,
     /// Fracture region.
     pub fracture_region: String,
     /// Packing arrangement.
@@ -135,6 +139,30 @@ pub struct Summary {
     pub curve_load_point: Vec<[f64; 2]>,
 }
 
+/// What the lazy level reports (`summary.lazy`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LazySummary {
+    /// Elements iterated at the end (contacts included).
+    pub iterated_elements: usize,
+    /// Steps redone because an element outside the set passed the activation threshold.
+    pub redone_steps: usize,
+    /// Solves with K0 that made the columns of joining elements.
+    pub column_solves: usize,
+    /// Wall time of those solves (s).
+    pub activation_s: f64,
+}
+
+impl From<reduced::LazyReport> for LazySummary {
+    fn from(r: reduced::LazyReport) -> Self {
+        Self {
+            iterated_elements: r.iterated_elements,
+            redone_steps: r.redone_steps,
+            column_solves: r.column_solves,
+            activation_s: r.activation_s,
+        }
+    }
+}
+
 /// A finished simulation.
 #[derive(Debug, Clone)]
 pub struct Simulation {
@@ -168,6 +196,8 @@ pub fn build_with(scene: &Scene, growth: Option<&Growth>) -> Result<Model, Scene
 #[derive(Debug, Default)]
 pub struct CondensationCache {
     entries: HashMap<String, (f64, Arc<reduced::Condensed>)>,
+    /// K0 factors for the lazy level, keyed like `entries` without a growth.
+    nominals: HashMap<String, (f64, Arc<reduced::Nominal>)>,
     /// Lookups answered from the cache.
     pub hits: usize,
     /// Of those, lookups answered by rescaling for another E.
@@ -203,9 +233,10 @@ fn elastic_part(scene: &Scene) -> Option<crate::microstructure::MicrostructureSp
 }
 
 impl CondensationCache {
-    /// The key of a scene (and its growth, for `"everywhere"`).
-    pub fn key(scene: &Scene, growth: &Growth) -> String {
+    /// The key of a scene (and its growth, for the reduced level on `"everywhere"`).
+    pub fn key(scene: &Scene, growth: Option<&Growth>) -> String {
         let everywhere = scene.fracture_region == crate::scene::FractureRegion::Everywhere;
+        let growth = growth.filter(|_| everywhere);
         let key = CacheKey {
             specimen: &scene.specimen,
             radius_mm: scene.packing.radius_mm,
@@ -213,7 +244,7 @@ impl CondensationCache {
             plane: scene.plane,
             poisson_ratio: scene.material.poisson_ratio,
             region: scene.fracture_region.name(),
-            growth: everywhere.then_some((growth.half_width_m, &growth.extra)),
+            growth: growth.map(|g| (g.half_width_m, &g.extra)),
             microstructure: elastic_part(scene),
         };
         serde_json::to_string(&key).unwrap_or_default()
@@ -225,7 +256,7 @@ impl CondensationCache {
         growth: &Growth,
         model: &Model,
     ) -> Result<Arc<reduced::Condensed>, DemError> {
-        let key = Self::key(scene, growth);
+        let key = Self::key(scene, Some(growth));
         let e_gpa = scene.reference_modulus_gpa();
         if let Some((e_ref, c)) = self.entries.get(&key) {
             self.hits += 1;
@@ -240,6 +271,55 @@ impl CondensationCache {
         self.entries.insert(key, (e_gpa, Arc::clone(&c)));
         Ok(c)
     }
+}
+
+impl CondensationCache {
+    /// K0's factor of a scene's model with every region bond cohesive (the lazy level's).
+    fn get_or_factor(
+        &mut self,
+        scene: &Scene,
+        model: &Model,
+    ) -> Result<Arc<reduced::Nominal>, DemError> {
+        let key = Self::key(scene, None);
+        let e_gpa = scene.reference_modulus_gpa();
+        if let Some((e_ref, c)) = self.nominals.get(&key) {
+            self.hits += 1;
+            if *e_ref == e_gpa {
+                return Ok(Arc::clone(c));
+            }
+            self.rescaled += 1;
+            return Ok(Arc::new(c.scaled(e_gpa / e_ref)));
+        }
+        self.misses += 1;
+        let c = Arc::new(reduced::Nominal::new(&problem_of(model))?);
+        self.nominals.insert(key, (e_gpa, Arc::clone(&c)));
+        Ok(c)
+    }
+}
+
+/// The lazy level: K0 factored once (cached), elements iterated as they load.
+fn solve_lazy(
+    scene: &Scene,
+    cache: &mut CondensationCache,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Solved, SimulateError> {
+    let model = build(scene)?;
+    let settings = settings(scene, &model);
+    let t = Instant::now();
+    let nominal = cache.get_or_factor(scene, &model)?;
+    let setup_s = t.elapsed().as_secs_f64();
+    let mut level = reduced::LazyLevel::new(&nominal, &model.elements, scene.solver.lazy())?;
+    let run = quasi_static::drive(&mut level, &model.elements, &settings, progress)?;
+    let report = level.report;
+    Ok(Solved {
+        model,
+        run,
+        setup_s,
+        rounds: 1,
+        max_utilisation_outside: Some(report.max_utilisation_outside),
+        explicit: None,
+        lazy: Some(report),
+    })
 }
 
 /// The full level.
@@ -258,6 +338,7 @@ struct Solved {
     rounds: usize,
     max_utilisation_outside: Option<f64>,
     explicit: Option<crate::explicit::ExplicitInfo>,
+    lazy: Option<reduced::LazyReport>,
 }
 
 impl Solved {
@@ -274,6 +355,7 @@ impl Solved {
             rounds: 1,
             max_utilisation_outside: None,
             explicit,
+            lazy: None,
         }
     }
 }
@@ -342,6 +424,7 @@ fn solve_reduced(
                 rounds: round,
                 max_utilisation_outside: None,
                 explicit: None,
+                lazy: None,
             });
         };
         let worst = monitor.utilisation.iter().copied().fold(0.0, f64::max);
@@ -360,6 +443,7 @@ fn solve_reduced(
                 rounds: round,
                 max_utilisation_outside: Some(worst),
                 explicit: None,
+                lazy: None,
             });
         }
         // Grow by the bonds over the threshold and every watched bond touching them.
@@ -445,7 +529,7 @@ pub fn simulate_cached(
 ) -> Result<Simulation, SimulateError> {
     let start = Instant::now();
     let level = scene.level();
-    let mut fallback = false;
+    let mut fallback: Option<String> = None;
     let Solved {
         model,
         run,
@@ -453,6 +537,7 @@ pub fn simulate_cached(
         rounds,
         max_utilisation_outside,
         explicit,
+        lazy,
     } = match level {
         SolverLevel::Reduced => match solve_reduced(scene, cache, progress) {
             // "auto" falls back to the full level where the reduced iteration fails (seen
@@ -460,11 +545,12 @@ pub fn simulate_cached(
             Err(SimulateError::Solver(DemError::NoConvergence { .. }))
                 if scene.solver.level == SolverLevel::Auto =>
             {
-                fallback = true;
+                fallback = Some("the reduced level did not converge".into());
                 solve_full(scene, progress)?
             }
             other => other?,
         },
+        SolverLevel::Lazy => solve_lazy(scene, cache, progress)?,
         SolverLevel::Explicit => solve_explicit(scene, progress)?,
         _ => solve_full(scene, progress)?,
     };
@@ -481,16 +567,16 @@ pub fn simulate_cached(
     let summary = Summary {
         specimen: scene.specimen.name().into(),
         solver: match (level, fallback) {
-            (SolverLevel::Reduced, false) => "quasi-static reduced".into(),
-            (SolverLevel::Reduced, true) => {
-                "quasi-static full (the reduced level did not converge)".into()
-            }
+            (_, Some(why)) => format!("quasi-static full ({why})"),
+            (SolverLevel::Reduced, None) => "quasi-static reduced".into(),
+            (SolverLevel::Lazy, None) => "quasi-static lazy".into(),
             (SolverLevel::Explicit, _) => "explicit".into(),
             _ => "quasi-static full".into(),
         },
         setup_s,
         growth_rounds: rounds,
         max_utilisation_outside,
+        lazy: lazy.map(LazySummary::from),
         fracture_region: scene.fracture_region.name().into(),
         arrangement: model.arrangement.name().into(),
         radius_mm: scene.packing.radius_mm,

@@ -1,0 +1,310 @@
+//! One CMOD step of a condensed problem: Newton (then secant with Anderson acceleration)
+//! iterations on the active set, the elements whose response differs from nominal.
+
+use faer::Mat;
+use faer::linalg::solvers::Solve;
+
+use crate::element::{Element, ElementLaw, ElementState};
+use crate::quasi_static::anderson::Anderson;
+use crate::quasi_static::iteration::StepFailure;
+use crate::quasi_static::system::STIFFNESS_FLOOR;
+use crate::quasi_static::{LevelInput, LevelOutput};
+
+use super::operator::{Operator, axpy};
+
+/// Newton iterations before a step falls back to secant iterations.
+const NEWTON_ITERATIONS: usize = 8;
+/// A chord step is taken while each iteration cuts the residual to at most this share.
+const CHORD_CONTRACTION: f64 = 0.25;
+
+/// The iteration's memory between steps: the last factored active-set system, reused while
+/// it contracts (also into the next step), and how many were factored.
+#[derive(Debug, Default)]
+pub(crate) struct ActiveSet {
+    /// Factorisations of the active-set system.
+    pub factorisations: usize,
+    /// The last factored system.
+    pub chord: Option<Chord>,
+}
+
+/// Element forces, 2×2 iteration blocks (∂F/∂δ − D0) and trial states at δ.
+struct Eval {
+    force: Vec<f64>,
+    blocks: Vec<[[f64; 2]; 2]>,
+    states: Vec<ElementState>,
+    stored_j: f64,
+}
+
+/// How the active-set system is linearised.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Linearisation {
+    /// Consistent tangent by forward differences: quadratic convergence where smooth.
+    Tangent,
+    /// Secant stiffness: slower, but always positive.
+    Secant,
+}
+
+fn evaluate(
+    elements: &[Element],
+    delta: &[f64],
+    committed: &[ElementState],
+    d0: &[f64],
+    mode: Linearisation,
+) -> Eval {
+    let m = elements.len();
+    let mut out = Eval {
+        force: vec![0.0; 2 * m],
+        blocks: vec![[[0.0; 2]; 2]; m],
+        states: Vec::with_capacity(m),
+        stored_j: 0.0,
+    };
+    for (k, (e, s)) in elements.iter().zip(committed).enumerate() {
+        let (dn, ds) = (delta[2 * k], delta[2 * k + 1]);
+        let (r, next) = e.evaluate_relative(dn, ds, *s);
+        out.force[2 * k] = r.normal_n;
+        out.force[2 * k + 1] = r.shear_n;
+        out.stored_j += r.stored_j;
+        out.states.push(next);
+        let (kn0, ks0) = (d0[2 * k], d0[2 * k + 1]);
+        let nominal = r.normal_n == kn0 * dn && r.shear_n == ks0 * ds;
+        let block = if nominal {
+            [[0.0; 2]; 2]
+        } else if mode == Linearisation::Tangent {
+            let eps = (1e-7 * (dn.abs() + ds.abs())).max(1e-14);
+            let (rn, _) = e.evaluate_relative(dn + eps, ds, *s);
+            let (rs, _) = e.evaluate_relative(dn, ds + eps, *s);
+            [
+                [
+                    (rn.normal_n - r.normal_n) / eps - kn0,
+                    (rs.normal_n - r.normal_n) / eps,
+                ],
+                [
+                    (rn.shear_n - r.shear_n) / eps,
+                    (rs.shear_n - r.shear_n) / eps - ks0,
+                ],
+            ]
+        } else {
+            let kn = r.normal_stiffness_n_per_m.max(STIFFNESS_FLOOR * kn0);
+            let ks = r.shear_stiffness_n_per_m.max(STIFFNESS_FLOOR * ks0);
+            [[kn - kn0, 0.0], [0.0, ks - ks0]]
+        };
+        out.blocks[k] = block;
+    }
+    out
+}
+
+impl ActiveSet {
+    /// Newton (then secant with Anderson) iterations of one step on the operator `c`; the
+    /// residual is measured in force with the condensed nominal stiffnesses `scale`.
+    pub(crate) fn iterate(
+        &mut self,
+        elements: &[Element],
+        c: &Operator,
+        scale: &[f64],
+        input: LevelInput<'_>,
+    ) -> Result<LevelOutput, StepFailure> {
+        let n = c.size;
+        let LevelInput {
+            target_m,
+            z: mut delta,
+            load_n: mut p,
+            committed,
+            tolerance_n,
+            max_iterations,
+        } = input;
+        let mut aa = Anderson::new(6);
+        let mut chord = self.chord.take();
+        let mut mode = Linearisation::Tangent;
+        let mut residual_n = f64::INFINITY;
+        let mut rising = 0;
+        for it in 0..=max_iterations {
+            let ev = evaluate(elements, &delta, committed, &c.d0, mode);
+            let g: Vec<f64> = (0..n).map(|i| ev.force[i] - c.d0[i] * delta[i]).collect();
+            let active: Vec<usize> = (0..elements.len())
+                .filter(|&k| {
+                    g[2 * k] != 0.0 || g[2 * k + 1] != 0.0 || ev.blocks[k] != [[0.0; 2]; 2]
+                })
+                .collect();
+            let vars: Vec<usize> = active.iter().flat_map(|&k| [2 * k, 2 * k + 1]).collect();
+            // R1 = δ − Pα + A·G (over the active columns of G), R2 = P·c0 − γᵀG − c*.
+            let mut r1: Vec<f64> = (0..n).map(|i| delta[i] - p * c.alpha[i]).collect();
+            for &j in &vars {
+                axpy(&mut r1, g[j], c.column(j));
+            }
+            let r2 = p * c.c0 - vars.iter().map(|&j| c.gamma[j] * g[j]).sum::<f64>() - target_m;
+            let previous_n = residual_n;
+            residual_n = (0..n).map(|i| (scale[i] * r1[i]).abs()).fold(0.0, f64::max);
+            if !residual_n.is_finite() || !p.is_finite() {
+                return Err(StepFailure::NotConverged { residual_n });
+            }
+            // The CMOD condition is nonlinear here (through G): hold it to what the force
+            // tolerance means in CMOD.
+            let cmod_tolerance_m = 1e-9 * target_m.abs() + tolerance_n * c.c0.abs();
+            if it > 0 && residual_n <= tolerance_n && r2.abs() <= cmod_tolerance_m {
+                let load_point_m =
+                    p * c.beta0 - vars.iter().map(|&j| c.alpha[j] * g[j]).sum::<f64>();
+                let dgd: f64 = (0..n).map(|i| delta[i] * (g[i] + c.d0[i] * delta[i])).sum();
+                let bulk_j = 0.5 * (p * load_point_m - dgd);
+                self.chord = chord;
+                return Ok(LevelOutput {
+                    z: delta,
+                    load_n: p,
+                    states: ev.states,
+                    stored_j: ev.stored_j + bulk_j,
+                    load_point_m,
+                    iterations: it,
+                });
+            }
+            if it == max_iterations {
+                break;
+            }
+            // Newton with the tangent until the residual stops falling, then secant steps
+            // with Anderson acceleration.
+            rising = if residual_n > previous_n {
+                rising + 1
+            } else {
+                0
+            };
+            // (or cycles, as a contact flipping between open and closed makes it do).
+            if mode == Linearisation::Tangent && (rising >= 2 || it >= NEWTON_ITERATIONS) {
+                mode = Linearisation::Secant;
+                continue;
+            }
+            // Within a step, a tangent that still contracts the residual well is kept (a
+            // chord step): it saves refactoring the dense system on every iteration.
+            let contracting = residual_n <= CHORD_CONTRACTION * previous_n;
+            // Only over cohesive bonds: a contact opening or sliding is not smooth, and an old
+            // tangent can then settle on another branch (a frictionless SE(B) did).
+            let smooth = active
+                .iter()
+                .all(|&k| matches!(elements[k].law, ElementLaw::Cohesive(_)));
+            let keep = mode == Linearisation::Tangent
+                && smooth
+                && contracting
+                && chord.as_ref().is_some_and(|c| c.active == active);
+            if !keep {
+                chord = Some(self.factor_active(c, &active, &ev.blocks)?);
+            }
+            let Some(ch) = chord.as_ref() else {
+                return Err(StepFailure::NotConverged { residual_n });
+            };
+            let (ds, dp) = match ch.solve(&active, &r1, r2) {
+                Ok(step) => step,
+                Err(e) => {
+                    self.chord = None;
+                    return Err(e);
+                }
+            };
+            // Inactive rows: Δδ_N = −R1_N − A_NS·(H_S Δδ_S) + α_N·ΔP.
+            let hd: Vec<(usize, f64)> = active
+                .iter()
+                .enumerate()
+                .flat_map(|(q, &k)| {
+                    let b = ch.blocks[q];
+                    let (x, y) = (ds[2 * q], ds[2 * q + 1]);
+                    [
+                        (2 * k, b[0][0] * x + b[0][1] * y),
+                        (2 * k + 1, b[1][0] * x + b[1][1] * y),
+                    ]
+                })
+                .collect();
+            let mut step: Vec<f64> = (0..n).map(|i| -r1[i] + c.alpha[i] * dp).collect();
+            for &(j, v) in &hd {
+                axpy(&mut step, -v, c.column(j));
+            }
+            for (&j, d) in vars.iter().zip(&ds) {
+                step[j] = *d;
+            }
+            if mode == Linearisation::Tangent {
+                for (x, s) in delta.iter_mut().zip(&step) {
+                    *x += s;
+                }
+                p += dp;
+            } else {
+                step.push(dp);
+                let mut gz: Vec<f64> = delta.iter().zip(&step).map(|(x, s)| x + s).collect();
+                gz.push(p + dp);
+                let mut next = aa.next(gz, step);
+                p = next.pop().unwrap_or(p);
+                delta = next;
+            }
+        }
+        Err(StepFailure::NotConverged { residual_n })
+    }
+}
+
+/// The factored active-set system of one linearisation, kept while its tangent contracts.
+#[derive(Debug)]
+pub(crate) struct Chord {
+    active: Vec<usize>,
+    /// The 2×2 blocks it was built with, by position in `active`.
+    blocks: Vec<[[f64; 2]; 2]>,
+    lu: faer::linalg::solvers::PartialPivLu<f64>,
+}
+
+impl Chord {
+    /// (Δδ_S, ΔP) for residuals `r1`, `r2`.
+    fn solve(&self, active: &[usize], r1: &[f64], r2: f64) -> Result<(Vec<f64>, f64), StepFailure> {
+        let s = 2 * active.len();
+        let var = |q: usize| 2 * active[q / 2] + q % 2;
+        let mut rhs = Mat::<f64>::from_fn(s + 1, 1, |r, _| if r < s { -r1[var(r)] } else { -r2 });
+        self.lu.solve_in_place(rhs.as_mut());
+        let ds: Vec<f64> = (0..s).map(|r| rhs[(r, 0)]).collect();
+        let dp = rhs[(s, 0)];
+        if !dp.is_finite() || ds.iter().any(|v| !v.is_finite()) {
+            return Err(StepFailure::NotConverged {
+                residual_n: f64::INFINITY,
+            });
+        }
+        Ok((ds, dp))
+    }
+}
+
+impl ActiveSet {
+    /// Factors the bordered active-set system for (Δδ_S, ΔP), H_S block-diagonal:
+    /// (I + A_SS·H_S)Δδ_S − α_S ΔP = −R1_S,  −γ_Sᵀ·H_S·Δδ_S + c0 ΔP = −R2.
+    fn factor_active(
+        &mut self,
+        c: &Operator,
+        active: &[usize],
+        blocks: &[[[f64; 2]; 2]],
+    ) -> Result<Chord, StepFailure> {
+        let s = 2 * active.len();
+        let var = |q: usize| 2 * active[q / 2] + q % 2;
+        let rows: Vec<usize> = (0..s).map(var).collect();
+        let mut m = Mat::<f64>::zeros(s + 1, s + 1);
+        // Column by column (faer is column-major); A's columns are read as its rows.
+        for (q, &k) in active.iter().enumerate() {
+            let b = blocks[k];
+            let (a0, a1) = (c.column(2 * k), c.column(2 * k + 1));
+            for (col, (h0, h1)) in [(2 * q, (b[0][0], b[1][0])), (2 * q + 1, (b[0][1], b[1][1]))] {
+                let mut out = m.col_mut(col);
+                for (r, &i) in rows.iter().enumerate() {
+                    out[r] = a0[i] * h0 + a1[i] * h1;
+                }
+            }
+        }
+        for (r, &i) in rows.iter().enumerate() {
+            m[(r, r)] += 1.0;
+            m[(r, s)] = -c.alpha[i];
+        }
+        for (q, &k) in active.iter().enumerate() {
+            let b = blocks[k];
+            let (g0, g1) = (c.gamma[2 * k], c.gamma[2 * k + 1]);
+            m[(s, 2 * q)] = -(g0 * b[0][0] + g1 * b[1][0]);
+            m[(s, 2 * q + 1)] = -(g0 * b[0][1] + g1 * b[1][1]);
+        }
+        m[(s, s)] = c.c0;
+        if m.col_iter().any(|col| col.iter().any(|v| !v.is_finite())) {
+            return Err(StepFailure::NotConverged {
+                residual_n: f64::INFINITY,
+            });
+        }
+        self.factorisations += 1;
+        Ok(Chord {
+            active: active.to_vec(),
+            blocks: active.iter().map(|&k| blocks[k]).collect(),
+            lu: m.partial_piv_lu(),
+        })
+    }
+}

@@ -1,0 +1,162 @@
+//! Reduced level (DESIGN §3, level 3): everything but the nonlinear elements is linear, so it
+//! is condensed once and only the elements are iterated.
+//!
+//! Let K0 be the stiffness with every element at its nominal (undamaged, closed) stiffness D0,
+//! B the element gradients (δ = Bᵀu, two per element: normal and shear), e the load vector
+//! and g the CMOD gauge. The element forces F(δ) deviate from nominal by G = F − D0·δ, so
+//! equilibrium K_el·u + B·F = P·e reads K0·u = P·e − B·G, and with the condensed quantities
+//!
+//!   A = BᵀK0⁻¹B,  α = BᵀK0⁻¹e,  γ = BᵀK0⁻¹g,  c0 = gᵀK0⁻¹e,  β0 = eᵀK0⁻¹e
+//!
+//! the whole problem is, exactly,
+//!
+//!   δ = P·α − A·G(δ),   CMOD = P·c0 − γᵀG(δ),   Δ = P·β0 − αᵀG(δ),
+//!
+//! and the bulk's elastic energy is ½(P·Δ − δᵀG − δᵀD0δ). Only elements whose response
+//! differs from nominal (softened, open or sliding) have G ≠ 0, so each iteration solves a
+//! dense system on that active set alone. Condensing costs 2M + 1 solves with K0 (M elements);
+//! the result depends on geometry, packing and elastic springs only, so a calibration that
+//! changes strength or fracture energy reuses it.
+
+mod condense;
+mod iteration;
+pub mod lazy;
+mod monitor;
+mod operator;
+mod woodbury;
+
+pub use condense::{Condensed, Nominal, condense};
+pub use lazy::{LazyLevel, LazyReport, LazySettings};
+pub use monitor::Monitor;
+pub use operator::Operator;
+
+use crate::element::{Element, ElementLaw, ElementState};
+use crate::error::DemError;
+use crate::quasi_static::iteration::StepFailure;
+use crate::quasi_static::{Level, LevelInput, LevelOutput};
+use iteration::ActiveSet;
+
+/// The reduced level: iterates the elements of a condensed problem.
+#[derive(Debug)]
+pub struct ReducedLevel<'a> {
+    condensed: &'a Condensed,
+    /// The operator iterated: the condensed one, with the nominal springs of failed, open
+    /// bonds taken out (rank-2 updates) so they leave the dense active-set system.
+    operator: std::borrow::Cow<'a, Operator>,
+    /// Bonds taken out of `operator`.
+    released: Vec<bool>,
+    elements: &'a [Element],
+    /// Condensed bonds to watch, if any.
+    pub monitor: Option<Monitor>,
+    iteration: ActiveSet,
+}
+
+impl<'a> ReducedLevel<'a> {
+    /// A level over `elements`, which must be the condensed problem's elements, in order, with
+    /// the same nominal stiffness (strengths and works may differ).
+    pub fn new(condensed: &'a Condensed, elements: &'a [Element]) -> Result<Self, DemError> {
+        let d0 = &condensed.operator.d0;
+        let matches = elements.len() * 2 == condensed.size()
+            && elements.iter().enumerate().all(|(m, e)| {
+                let (kn, ks) = e.nominal_stiffness();
+                // A rescaled operator (another E) matches to rounding.
+                let same = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs());
+                same(kn, d0[2 * m]) && same(ks, d0[2 * m + 1])
+            });
+        if !matches {
+            return Err(DemError::invalid(
+                "condensed",
+                "the elements do not match the condensed operator: condense again",
+            ));
+        }
+        Ok(Self {
+            condensed,
+            operator: std::borrow::Cow::Borrowed(&condensed.operator),
+            released: vec![false; elements.len()],
+            elements,
+            monitor: None,
+            iteration: ActiveSet::default(),
+        })
+    }
+}
+
+impl Level for ReducedLevel<'_> {
+    fn state_len(&self) -> usize {
+        self.condensed.size()
+    }
+
+    fn unknowns(&self) -> usize {
+        self.condensed.size()
+    }
+
+    fn set_stale(&mut self, stale: bool) {
+        if stale {
+            self.iteration.chord = None;
+        }
+    }
+
+    fn committed(&mut self, out: &LevelOutput) {
+        if release_failed(
+            self.elements,
+            (&out.z, &out.states),
+            &mut self.released,
+            self.operator.to_mut(),
+        ) {
+            self.iteration.chord = None;
+        }
+        if let Some(m) = self.monitor.as_mut() {
+            let u = self
+                .condensed
+                .displacement(self.elements, &out.z, out.load_n, &out.states);
+            m.update(&u);
+        }
+    }
+
+    fn factorisations(&self) -> usize {
+        self.iteration.factorisations
+    }
+
+    fn displacement(&self, _z: &[f64], _load_n: f64) -> Option<Vec<f64>> {
+        None
+    }
+
+    fn solve_step(&mut self, input: LevelInput<'_>) -> Result<LevelOutput, StepFailure> {
+        // The residual in force with the condensed springs (a released bond's too).
+        let scale = &self.condensed.operator.d0;
+        self.iteration
+            .iterate(self.elements, &self.operator, scale, input)
+    }
+}
+
+/// Takes the nominal springs of failed bonds and contacts that stand open out of the iterated
+/// operator `op` (over `elements`, at variables and states `step`): they carry nothing, so they would only
+/// grow the dense active-set system. One that closes again comes back as active, its spring
+/// then wholly its deviation. True if the operator changed.
+fn release_failed(
+    elements: &[Element],
+    (z, states): (&[f64], &[ElementState]),
+    released: &mut [bool],
+    op: &mut Operator,
+) -> bool {
+    let mut changed = false;
+    for (k, (e, st)) in elements.iter().zip(states).enumerate() {
+        // Failed bonds and open contacts; an intact bond at zero opening carries nothing
+        // either, but it will.
+        let open = match e.law {
+            ElementLaw::Cohesive(_) => e.is_failed(st),
+            ElementLaw::Contact(_) => true,
+        };
+        if released[k] || !open {
+            continue;
+        }
+        let (r, _) = e.evaluate_relative(z[2 * k], z[2 * k + 1], *st);
+        if r.normal_n != 0.0 || r.shear_n != 0.0 {
+            continue;
+        }
+        if woodbury::release(op, [2 * k, 2 * k + 1]) {
+            released[k] = true;
+            changed = true;
+        }
+    }
+    changed
+}
