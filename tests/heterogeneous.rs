@@ -260,3 +260,30 @@ fn a_bad_phase_names_its_field() {
         "microstructure.generated.aggregate_area_fraction"
     );
 }
+
+/// The full level's secant iteration converges linearly (about ten iterations a step), and
+/// the step control counted more than six as struggling: its steps never grew past the first
+/// (254 steps to CMOD 0.4 mm here, the largest 0.005 mm). Now a step of up to 20 iterations
+/// lets the next grow; the force and curve bounds still hold it where the curve turns.
+#[test]
+fn regression_the_full_levels_secant_steps_stayed_at_the_first_steps_size() {
+    let scene = |set: &[&str]| {
+        let mut all = vec![
+            "packing.radius_mm=1.5",
+            "loading.max_cmod_mm=0.4",
+            "solver.level=full",
+        ];
+        all.extend(set);
+        case(2, &all)
+    };
+    let own = run(&scene(&[])).summary;
+    let fine = run(&scene(&["solver.max_step_mm=0.002"])).summary;
+    let (rms, _) = fracfit_specimen::simulate::curve_difference_pct(&fine.curve, &own.curve);
+    println!(
+        "full level to 0.4 mm: {} steps (fine: {}), RMS {rms:.4} % of peak",
+        own.steps, fine.steps
+    );
+    assert!(own.steps < 160, "{} steps", own.steps);
+    assert!(rms <= 0.1, "curves differ by {rms} % RMS of peak");
+    assert!((own.peak_force_n / fine.peak_force_n - 1.0).abs() <= 1e-3);
+}

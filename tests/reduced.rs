@@ -185,7 +185,7 @@ fn regression_reduced_level_diverged_with_sliding_pins_at_low_poisson_ratio() {
 /// A weak inclusion (a weak, brittle "aggregate" disk: 0.1 MPa, 0.3 J/m² of radius 4.5 mm centred 9 mm off the
 /// crack line, 12.5 mm ahead of the notch tip) lies outside the starting band of 3 mm: the
 /// reduced level must notice its bonds nearing their strength, grow there, and then match
-/// the full level.
+/// the full level. The lazy level, whose iterated set starts empty, must follow it as well.
 #[test]
 fn a_weak_inclusion_off_the_ligament_makes_the_region_grow_and_the_result_matches_full() {
     let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
@@ -251,4 +251,19 @@ fn a_weak_inclusion_off_the_ligament_makes_the_region_grow_and_the_result_matche
     assert_eq!(off_band(&reduced), off_band(&full));
     assert!(r.max_utilisation_outside.is_some_and(|u| u <= 0.8));
     assert!(rms <= 1.0, "curves differ by {rms} % RMS of peak");
+    // The lazy level starts with no cohesive bond in its set and must find the inclusion too.
+    let lazy = run("lazy");
+    let (rms, _) = curve_difference_pct(&f.curve, &lazy.summary.curve);
+    println!(
+        "weak inclusion, lazy: inclusion bonds failed {}, {:?}, RMS {rms:.4} % of peak",
+        off_band(&lazy),
+        lazy.summary.lazy
+    );
+    assert_eq!(off_band(&lazy), off_band(&full));
+    assert!(
+        lazy.summary
+            .max_utilisation_outside
+            .is_some_and(|u| u < 0.95)
+    );
+    assert!(rms <= 0.1, "lazy: curves differ by {rms} % RMS of peak");
 }

@@ -263,6 +263,12 @@ pub trait Level {
     fn committed(&mut self, _out: &LevelOutput) {}
     /// Global displacements for state z, if the level can give them.
     fn displacement(&self, z: &[f64], load_n: f64) -> Option<Vec<f64>>;
+    /// Iterations a step may take and still let the next step grow and keep the factor. A
+    /// Newton level converges in a few; the secant iteration converges linearly, in about
+    /// ten, and counting it as struggling kept its steps at the first step's size.
+    fn easy_iterations(&self) -> usize {
+        6
+    }
 }
 
 /// What a level's step needs.
@@ -375,7 +381,14 @@ impl Level for FullLevel<'_> {
     fn displacement(&self, z: &[f64], _load_n: f64) -> Option<Vec<f64>> {
         Some(self.system.map().expand(z))
     }
+
+    fn easy_iterations(&self) -> usize {
+        SECANT_EASY_ITERATIONS
+    }
 }
+
+/// [`Level::easy_iterations`] of the full level's secant iteration.
+const SECANT_EASY_ITERATIONS: usize = 20;
 
 /// Drives a level through the CMOD steps: prediction, step control, energy, stopping.
 pub fn drive(
@@ -448,7 +461,8 @@ pub fn drive(
         }
         total_iterations += out.iterations;
         // A step that needed many iterations refactors before the next one.
-        level.set_stale(out.iterations > 6);
+        let easy = level.easy_iterations();
+        level.set_stale(out.iterations > easy);
         // With no force on it the load body has lost contact and its position means nothing.
         let load_point_m = if out.load_n > 0.0 {
             out.load_point_m
@@ -491,7 +505,13 @@ pub fn drive(
         track.last_step_m = step;
         track.states = out.states;
         peak_n = peak_n.max(record.force_n);
-        h = next_step(settings, step, out.iterations, track.dp.abs(), peak_n);
+        h = next_step(
+            settings,
+            step,
+            (out.iterations, easy),
+            track.dp.abs(),
+            peak_n,
+        );
         if let Some(k) = curvature.filter(|k| *k > 0.0 && settings.max_curve_error > 0.0) {
             // A parabola of curvature κ lies κh²/8 off its chord over a step h.
             let curved = (8.0 * settings.max_curve_error * peak_n / k).sqrt();
@@ -581,11 +601,20 @@ fn commit(elements: &[Element], out: &LevelOutput, last: &Record, at: Point) -> 
     }
 }
 
-fn next_step(settings: &Settings, step: f64, iterations: usize, dp: f64, peak_n: f64) -> f64 {
-    let mut factor: f64 = match iterations {
-        0..=6 => 1.5,
-        7..=15 => 1.0,
-        _ => 0.6,
+/// The next CMOD step after one of `iterations`, where `easy` iterations count as easy.
+fn next_step(
+    settings: &Settings,
+    step: f64,
+    (iterations, easy): (usize, usize),
+    dp: f64,
+    peak_n: f64,
+) -> f64 {
+    let mut factor: f64 = if iterations <= easy {
+        1.5
+    } else if iterations <= easy + 9 {
+        1.0
+    } else {
+        0.6
     };
     let allowed = settings.max_force_change * peak_n;
     if dp > 0.0 && allowed > 0.0 {
