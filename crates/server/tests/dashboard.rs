@@ -48,7 +48,8 @@ fn chromedriver(port: u16) -> Driver {
         .spawn()
         .unwrap_or_else(|e| {
             panic!(
-                "chromedriver: {e}; install Debian's chromium and chromium-driver (.ci/run does)"
+                "chromedriver: {e}; install Debian's chromium and chromium-driver, or run the \
+                 README's test command, `cargo xtask test`, which installs them"
             )
         });
     let start = Instant::now();
