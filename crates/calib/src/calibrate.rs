@@ -108,6 +108,26 @@ pub struct FitOptions<'a> {
     pub gf_weight: f64,
 }
 
+/// The longest wall-time budget a fit takes (s): a year. Far beyond any fit, and far below
+/// what a `Duration` holds (a budget of 1e20 s once panicked in `Duration::from_secs_f64`).
+pub const MAX_TIME_BUDGET_S: f64 = 365.0 * 86_400.0;
+
+/// A wall-time budget in seconds as a `Duration`, or an error naming `time_budget_s`.
+pub fn time_budget(seconds: Option<f64>) -> Result<Option<std::time::Duration>, CalibError> {
+    let Some(t) = seconds else {
+        return Ok(None);
+    };
+    if !(t.is_finite() && t > 0.0 && t <= MAX_TIME_BUDGET_S) {
+        return Err(CalibError::field(
+            "time_budget_s",
+            format!("must be > 0 s and at most {MAX_TIME_BUDGET_S} s (a year), got {t}"),
+        ));
+    }
+    std::time::Duration::try_from_secs_f64(t)
+        .map(Some)
+        .map_err(|e| CalibError::field("time_budget_s", format!("{t} s: {e}")))
+}
+
 impl FitOptions<'_> {
     /// The solver configuration, or the first field out of range.
     pub fn config(&self) -> Result<SolverConfig, CalibError> {
@@ -132,14 +152,7 @@ impl FitOptions<'_> {
                 return Err(CalibError::field(field, format!("must be ≥ 0, got {w}")));
             }
         }
-        if let Some(t) = self.time_budget_s
-            && !(t.is_finite() && t > 0.0)
-        {
-            return Err(CalibError::field(
-                "time_budget_s",
-                format!("must be > 0, got {t}"),
-            ));
-        }
+        time_budget(self.time_budget_s)?;
         let mut config = SolverConfig {
             method: Method::parse(self.solver)?,
             max_evaluations: self.max_evals,
@@ -608,10 +621,7 @@ pub fn calibrate(
     config: SolverConfig,
     sink: ProgressSink,
 ) -> Result<Calibration, CalibError> {
-    let control = Control::new(
-        config.max_evaluations,
-        config.time_budget_s.map(std::time::Duration::from_secs_f64),
-    );
+    let control = Control::new(config.max_evaluations, time_budget(config.time_budget_s)?);
     Calibrator {
         forward,
         space,

@@ -1,4 +1,5 @@
-//! `fracfit bench`: every solver level on the homogeneous DC(T), speed against error.
+//! `fracfit bench`: every solver level on the homogeneous DC(T) (and, without `--quick`, on
+//! the `"everywhere"` region and the heterogeneous case 2), speed against error.
 //!
 //! Errors are against the most faithful level that ran, and the table says which: the
 //! explicit reference where it ran (at R = 1.0 mm, to a CMOD past the peak: the errors are
@@ -29,6 +30,10 @@ pub struct BenchArgs {
     /// `--quick` (about 5 minutes), none with it; 0 skips it.
     #[arg(long, value_name = "MM")]
     pub explicit_cmod_mm: Option<f64>,
+    /// Run only this group: `ligament` (the homogeneous DC(T) levels), `everywhere` (its
+    /// `"everywhere"` region at R = 1.0 mm) or `heterogeneous` (case 2 at R = 0.7 mm).
+    #[arg(long, value_name = "GROUP")]
+    pub only: Option<String>,
 }
 
 /// One row of the table.
@@ -68,13 +73,27 @@ enum Steps {
     Scene,
 }
 
+/// The seed's homogeneous DC(T).
+const HOMOGENEOUS: &str = include_str!("../../../examples/dct_homogeneous.json");
+/// The seed's heterogeneous case 2 (aggregate, mastic, interface, voids).
+const CASE2: &str = include_str!("../../../examples/dct_heterogeneous_case2.json");
+
 fn run_level(
     radius_mm: f64,
     level: &str,
     steps: Steps,
     extra: &[String],
 ) -> anyhow::Result<Summary> {
-    let text = include_str!("../../../examples/dct_homogeneous.json");
+    run_scene(HOMOGENEOUS, radius_mm, level, steps, extra)
+}
+
+fn run_scene(
+    text: &str,
+    radius_mm: f64,
+    level: &str,
+    steps: Steps,
+    extra: &[String],
+) -> anyhow::Result<Summary> {
     let mut set = vec![
         format!("packing.radius_mm={radius_mm}"),
         format!("solver.level={level}"),
@@ -185,6 +204,31 @@ fn everywhere_group() -> anyhow::Result<Group> {
     })
 }
 
+/// Heterogeneous case 2 at R = 0.7 mm: the full level at fine steps (the reference) against
+/// the full level at its own steps and the lazy level.
+fn heterogeneous_group() -> anyhow::Result<Group> {
+    let r = 0.7;
+    Ok(Group {
+        radius_mm: r,
+        levels: vec![
+            (
+                "quasi-static full, case 2".to_string(),
+                run_scene(CASE2, r, "full", Steps::Fine, &[])?,
+            ),
+            (
+                "quasi-static full, case 2, own steps".to_string(),
+                run_scene(CASE2, r, "full", Steps::Scene, &[])?,
+            ),
+            (
+                "quasi-static lazy, case 2, own steps".to_string(),
+                run_scene(CASE2, r, "lazy", Steps::Scene, &[])?,
+            ),
+        ],
+        reference: "quasi-static full, case 2".to_string(),
+        up_to_mm: f64::INFINITY,
+    })
+}
+
 /// Runs the benchmark.
 pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     let radii: &[f64] = if args.quick { &[1.0] } else { &[1.0, 0.35] };
@@ -194,11 +238,25 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     if !(explicit_mm.is_finite() && explicit_mm >= 0.0) {
         anyhow::bail!("--explicit-cmod-mm: {explicit_mm} is not a CMOD ≥ 0 mm");
     }
+    let only = args.only.as_deref();
+    if let Some(g) = only
+        && !["ligament", "everywhere", "heterogeneous"].contains(&g)
+    {
+        anyhow::bail!("--only: {g:?} is not a group (ligament, everywhere or heterogeneous)");
+    }
+    let wants = |g: &str| only.is_none_or(|o| o == g);
     let mut groups = Vec::new();
     for &r in radii {
-        groups.push(ligament_group(r, explicit_mm)?);
-        if r == 1.0 && !args.quick {
-            groups.push(everywhere_group()?);
+        if wants("ligament") {
+            groups.push(ligament_group(r, explicit_mm)?);
+        }
+        if r == 1.0 && (!args.quick || only.is_some()) {
+            if wants("everywhere") {
+                groups.push(everywhere_group()?);
+            }
+            if wants("heterogeneous") {
+                groups.push(heterogeneous_group()?);
+            }
         }
     }
     let rows: Vec<Row> = groups.iter().flat_map(Group::rows).collect();
@@ -278,6 +336,22 @@ fn print_ratios(rows: &[Row], explicit_mm: f64) {
                 explicit.solve_s,
                 explicit.solve_s / reduced.solve_s.max(1e-9)
             );
+        }
+    }
+    let find = |level: &str| rows.iter().find(|row| row.level == level);
+    if let Some(fine) = find("quasi-static full, case 2") {
+        for level in [
+            "quasi-static full, case 2, own steps",
+            "quasi-static lazy, case 2, own steps",
+        ] {
+            if let Some(row) = find(level) {
+                println!(
+                    "case 2, R = 0.7 mm: {level} takes {:.1} s in all, {:.2}× the speed of the \
+                     full level at fine steps",
+                    row.solve_s + row.setup_s,
+                    fine.solve_s / (row.solve_s + row.setup_s).max(1e-9)
+                );
+            }
         }
     }
 }

@@ -381,3 +381,32 @@ fn calibrate_json_has_the_documented_keys_and_the_plot_overlays_two_curves() {
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("fit"));
 }
+
+/// `--time-budget-s 1e20` passed validation and then panicked in `Duration::from_secs_f64`
+/// (the CLI aborted). It must be an error naming the field, before any forward run.
+#[test]
+fn regression_a_huge_time_budget_panicked_in_duration_from_secs_f64() {
+    let scene = example("dct_homogeneous.json");
+    let data = example("dct_synthetic_lab.tsv");
+    for budget in ["1e20", "inf", "0"] {
+        let out = fracfit(&[
+            "calibrate",
+            "--scene",
+            &scene,
+            "--data",
+            &data,
+            "--time-budget-s",
+            budget,
+        ]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{budget}: {stderr}");
+        assert!(stderr.contains("time_budget_s"), "{budget}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{budget}: {stderr}");
+    }
+    assert_eq!(
+        fracfit_calib::calibrate::time_budget(Some(60.0))
+            .ok()
+            .flatten(),
+        Some(std::time::Duration::from_secs(60))
+    );
+}

@@ -190,10 +190,11 @@ fn calibration(store: &Store, handle: &Handle, job: &Job, cancel: &Arc<AtomicBoo
         Err(e) => return Outcome::Failed(e.to_string()),
     };
     let forward = SceneForward::new(&plan.scene, curve.summary().final_cmod_mm);
-    let mut control = Control::new(
-        plan.config.max_evaluations,
-        plan.config.time_budget_s.map(Duration::from_secs_f64),
-    );
+    let budget = match fracfit_calib::calibrate::time_budget(plan.config.time_budget_s) {
+        Ok(b) => b,
+        Err(e) => return Outcome::Failed(e.to_string()),
+    };
+    let mut control = Control::new(plan.config.max_evaluations, budget);
     control.cancel = Arc::clone(cancel);
     let (store2, handle2, id, flag) = (store.clone(), handle.clone(), job.id, Arc::clone(cancel));
     let sink: ProgressSink = Arc::new(move |p: &Progress| {
