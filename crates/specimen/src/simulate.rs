@@ -256,21 +256,43 @@ impl CondensationCache {
         growth: &Growth,
         model: &Model,
     ) -> Result<Arc<reduced::Condensed>, DemError> {
-        let key = Self::key(scene, Some(growth));
-        let e_gpa = scene.reference_modulus_gpa();
-        if let Some((e_ref, c)) = self.entries.get(&key) {
-            self.hits += 1;
-            if *e_ref == e_gpa {
-                return Ok(Arc::clone(c));
-            }
-            self.rescaled += 1;
-            return Ok(Arc::new(c.scaled(e_gpa / e_ref)));
-        }
-        self.misses += 1;
-        let c = Arc::new(reduced::condense(&problem_of(model))?);
-        self.entries.insert(key, (e_gpa, Arc::clone(&c)));
-        Ok(c)
+        let key = (
+            Self::key(scene, Some(growth)),
+            scene.reference_modulus_gpa(),
+        );
+        let counts = (&mut self.hits, &mut self.rescaled, &mut self.misses);
+        get_or_make(
+            &mut self.entries,
+            counts,
+            key,
+            || reduced::condense(&problem_of(model)),
+            reduced::Condensed::scaled,
+        )
     }
+}
+
+/// The cached entry under `key` (with the E it was made for), rescaled to `e_gpa` if it was
+/// made for another, or a new one from `make`; `counts` are (hits, rescaled, misses).
+fn get_or_make<T>(
+    entries: &mut HashMap<String, (f64, Arc<T>)>,
+    counts: (&mut usize, &mut usize, &mut usize),
+    (key, e_gpa): (String, f64),
+    make: impl FnOnce() -> Result<T, DemError>,
+    rescale: impl FnOnce(&T, f64) -> T,
+) -> Result<Arc<T>, DemError> {
+    let (hits, rescaled, misses) = counts;
+    if let Some((e_ref, c)) = entries.get(&key) {
+        *hits += 1;
+        if *e_ref == e_gpa {
+            return Ok(Arc::clone(c));
+        }
+        *rescaled += 1;
+        return Ok(Arc::new(rescale(c, e_gpa / e_ref)));
+    }
+    *misses += 1;
+    let c = Arc::new(make()?);
+    entries.insert(key, (e_gpa, Arc::clone(&c)));
+    Ok(c)
 }
 
 impl CondensationCache {
@@ -280,20 +302,15 @@ impl CondensationCache {
         scene: &Scene,
         model: &Model,
     ) -> Result<Arc<reduced::Nominal>, DemError> {
-        let key = Self::key(scene, None);
-        let e_gpa = scene.reference_modulus_gpa();
-        if let Some((e_ref, c)) = self.nominals.get(&key) {
-            self.hits += 1;
-            if *e_ref == e_gpa {
-                return Ok(Arc::clone(c));
-            }
-            self.rescaled += 1;
-            return Ok(Arc::new(c.scaled(e_gpa / e_ref)));
-        }
-        self.misses += 1;
-        let c = Arc::new(reduced::Nominal::new(&problem_of(model))?);
-        self.nominals.insert(key, (e_gpa, Arc::clone(&c)));
-        Ok(c)
+        let key = (Self::key(scene, None), scene.reference_modulus_gpa());
+        let counts = (&mut self.hits, &mut self.rescaled, &mut self.misses);
+        get_or_make(
+            &mut self.nominals,
+            counts,
+            key,
+            || reduced::Nominal::new(&problem_of(model)),
+            reduced::Nominal::scaled,
+        )
     }
 }
 
