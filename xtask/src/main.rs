@@ -60,6 +60,32 @@ fn is_root() -> bool {
         .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).trim() == "0")
 }
 
+/// How to run apt-get for `names`: directly (`None`) or through `sudo`; or why it cannot.
+fn installer(
+    names: &[&str],
+    apt: bool,
+    root: bool,
+    sudo: bool,
+) -> Result<Option<&'static str>, String> {
+    if !apt {
+        return Err(format!(
+            "cannot install {}: no apt-get on this machine; install them with your package \
+             manager, then run `cargo xtask test` again",
+            names.join(", ")
+        ));
+    }
+    match (root, sudo) {
+        (true, _) => Ok(None),
+        (false, true) => Ok(Some("sudo")),
+        (false, false) => Err(format!(
+            "cannot install {}: not root and no sudo; ask an administrator to run \
+             `apt-get install {}`",
+            names.join(", "),
+            names.join(" ")
+        )),
+    }
+}
+
 /// Installs the missing packages with apt-get, or says why it cannot.
 fn install_missing() -> Result<(), String> {
     let missing: Vec<&Need> = NEEDS.iter().filter(|n| !has(n.command)).collect();
@@ -73,25 +99,7 @@ fn install_missing() -> Result<(), String> {
             n.package, n.command, n.why
         );
     }
-    if !has("apt-get") {
-        return Err(format!(
-            "cannot install {}: no apt-get on this machine; install them with your package \
-             manager, then run `cargo xtask test` again",
-            names.join(", ")
-        ));
-    }
-    let sudo = if is_root() {
-        None
-    } else if has("sudo") {
-        Some("sudo")
-    } else {
-        return Err(format!(
-            "cannot install {}: not root and no sudo; ask an administrator to run \
-             `apt-get install {}`",
-            names.join(", "),
-            names.join(" ")
-        ));
-    };
+    let sudo = installer(&names, has("apt-get"), is_root(), has("sudo"))?;
     let apt = |args: &[&str]| -> Result<(), String> {
         let mut cmd = match sudo {
             Some(s) => {
@@ -198,5 +206,22 @@ mod tests {
         );
         count("running 5 tests", &mut t);
         assert_eq!(t, (15, 2));
+    }
+
+    #[test]
+    fn installs_as_root_through_sudo_otherwise_and_names_the_packages_when_it_cannot() {
+        let names = ["chromium", "chromium-driver"];
+        assert_eq!(installer(&names, true, true, false), Ok(None));
+        assert_eq!(installer(&names, true, false, true), Ok(Some("sudo")));
+        for (apt, root, sudo, why) in [
+            (false, true, true, "no apt-get"),
+            (true, false, false, "no sudo"),
+        ] {
+            let e = installer(&names, apt, root, sudo).expect_err(why);
+            assert!(
+                e.contains(why) && e.contains("chromium, chromium-driver"),
+                "{e}"
+            );
+        }
     }
 }

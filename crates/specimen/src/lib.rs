@@ -6,11 +6,13 @@
 //! - [`fracture`]: the micro ↔ macro rule for bond strength and work to failure;
 //! - [`microstructure`]: aggregate, mastic, interface and voids, crack statistics, pictures;
 //! - [`build`], [`dct`], [`seb`]: the DC(T) (ASTM D7313) and SE(B) models;
-//! - [`simulate`]: a forward run and its summary; [`explicit`]: the explicit reference level;
+//! - [`simulate`]: a forward run and its summary; [`condensation`]: the cache of condensed
+//!   operators across runs; [`explicit`]: the explicit reference level;
 //! - [`validation`]: uniform axial compression (Tables 1–2), the cantilever (Tables 3–4) and the
 //!   contact properties of Table 5.
 
 pub mod build;
+pub mod condensation;
 pub mod dct;
 pub mod explicit;
 pub mod fracture;

@@ -1,15 +1,19 @@
 //! Quasi-static implicit solver under CMOD control (DESIGN §3, level 2).
 //!
 //! Stages, one module each: [`system`] (forces and the iteration matrix), [`iteration`] (one
-//! CMOD step by a bordered secant iteration), and this driver (adaptive steps, energy, stop).
+//! CMOD step by a bordered secant iteration), [`FullLevel`] (that iteration on every DOF),
+//! and this driver (adaptive steps, energy, stop) over any [`Level`].
 //!
 //! Energy at every step: the external work W = ∫P dΔ (trapezoidal, P the load on the load
 //! group and Δ its displacement) must equal the stored elastic energy plus the energy
 //! dissipated by bond damage and by friction; the relative imbalance is recorded.
 
 pub mod anderson;
+mod full;
 pub mod iteration;
 pub mod system;
+
+pub use full::FullLevel;
 
 use crate::DOFS_PER_PARTICLE;
 use crate::constraints::{Component, Constraints, GroupId};
@@ -17,7 +21,7 @@ use crate::dofs::Slot;
 use crate::element::{Element, ElementState};
 use crate::error::DemError;
 use crate::model::Assembly;
-use iteration::{FactorCache, GaugeVector, StepFailure, StepInput, solve_step};
+use iteration::{GaugeVector, StepFailure};
 use system::System;
 
 /// One term of the CMOD gauge: `coefficient` × displacement of a particle's DOF.
@@ -217,6 +221,18 @@ pub(crate) fn gauge_vector(
     Ok(GaugeVector { g, offset_m })
 }
 
+/// The load group's unknown and the CMOD gauge of a problem on its system.
+pub(crate) fn load_and_gauge(
+    system: &System<'_>,
+    problem: &Problem<'_>,
+) -> Result<(usize, GaugeVector), DemError> {
+    let load = system
+        .map()
+        .group_unknown(problem.load_group)
+        .ok_or_else(|| DemError::invalid("load_group", "no DOF is tied to the load group"))?;
+    Ok((load, gauge_vector(system, problem.gauge)?))
+}
+
 /// Where a step ended.
 #[derive(Debug, Clone, Copy)]
 struct Point {
@@ -304,91 +320,6 @@ pub struct LevelOutput {
     /// Iterations used.
     pub iterations: usize,
 }
-
-/// The full system: every particle's DOFs.
-#[derive(Debug)]
-pub struct FullLevel<'a> {
-    system: System<'a>,
-    load_unknown: usize,
-    gauge: GaugeVector,
-    cache: FactorCache,
-}
-
-impl<'a> FullLevel<'a> {
-    /// Prepares the full system of a problem.
-    pub fn new(problem: &Problem<'a>) -> Result<Self, DemError> {
-        // Sequential factorisations: at these sizes threads cost more than they give, and the
-        // service runs one scene per worker thread.
-        faer::set_global_parallelism(faer::Par::Seq);
-        let system = System::new(problem.assembly, problem.elements, problem.constraints)?;
-        let load_unknown = system
-            .map()
-            .group_unknown(problem.load_group)
-            .ok_or_else(|| DemError::invalid("load_group", "no DOF is tied to the load group"))?;
-        let gauge = gauge_vector(&system, problem.gauge)?;
-        Ok(Self {
-            system,
-            load_unknown,
-            gauge,
-            cache: FactorCache::default(),
-        })
-    }
-}
-
-impl Level for FullLevel<'_> {
-    fn state_len(&self) -> usize {
-        self.system.map().unknowns()
-    }
-
-    fn unknowns(&self) -> usize {
-        self.system.map().unknowns()
-    }
-
-    fn solve_step(&mut self, input: LevelInput<'_>) -> Result<LevelOutput, StepFailure> {
-        let step = StepInput {
-            target_m: input.target_m,
-            x: input.z,
-            load_n: input.load_n,
-            committed: input.committed,
-            tolerance_n: input.tolerance_n,
-            max_iterations: input.max_iterations,
-        };
-        let out = solve_step(
-            &self.system,
-            self.load_unknown,
-            &self.gauge,
-            step,
-            &mut self.cache,
-        )?;
-        Ok(LevelOutput {
-            load_point_m: out.x[self.load_unknown],
-            z: out.x,
-            load_n: out.load_n,
-            stored_j: out.eval.stored_j,
-            states: out.eval.states,
-            iterations: out.iterations,
-        })
-    }
-
-    fn set_stale(&mut self, stale: bool) {
-        self.cache.stale = stale;
-    }
-
-    fn factorisations(&self) -> usize {
-        self.cache.factorisations
-    }
-
-    fn displacement(&self, z: &[f64], _load_n: f64) -> Option<Vec<f64>> {
-        Some(self.system.map().expand(z))
-    }
-
-    fn easy_iterations(&self) -> usize {
-        SECANT_EASY_ITERATIONS
-    }
-}
-
-/// [`Level::easy_iterations`] of the full level's secant iteration.
-const SECANT_EASY_ITERATIONS: usize = 20;
 
 /// Drives a level through the CMOD steps: prediction, step control, energy, stopping.
 pub fn drive(

@@ -11,7 +11,7 @@ use crate::error::DemError;
 use crate::factor::Factor;
 use crate::quasi_static::iteration::GaugeVector;
 use crate::quasi_static::system::System;
-use crate::quasi_static::{Problem, gauge_vector};
+use crate::quasi_static::{Problem, load_and_gauge};
 
 use super::operator::Operator;
 use super::woodbury::NewColumns;
@@ -80,11 +80,7 @@ impl Nominal {
             ));
         }
         let system = System::new(problem.assembly, problem.elements, problem.constraints)?;
-        let load = system
-            .map()
-            .group_unknown(problem.load_group)
-            .ok_or_else(|| DemError::invalid("load_group", "no DOF is tied to the load group"))?;
-        let gauge = gauge_vector(&system, problem.gauge)?;
+        let (load, gauge) = load_and_gauge(&system, problem)?;
         let nominal: Vec<Response> = problem
             .elements
             .iter()
@@ -142,10 +138,14 @@ impl Nominal {
     /// The same problem with every stiffness multiplied by `factor` (the factor is shared).
     pub fn scaled(&self, factor: f64) -> Self {
         Self {
+            factor: Arc::clone(&self.factor),
+            map: Arc::clone(&self.map),
+            grads: Arc::clone(&self.grads),
             d0: self.d0.iter().map(|v| v * factor).collect(),
+            load: self.load,
+            gauge: self.gauge.clone(),
             ke: self.ke.iter().map(|v| v / factor).collect(),
             compliance_scale: self.compliance_scale / factor,
-            ..self.clone()
         }
     }
 
@@ -210,13 +210,18 @@ impl Nominal {
     /// The operator of the element variables `vars`.
     pub(crate) fn operator(&self, vars: &[usize]) -> Operator {
         let (c0, beta0) = self.load_terms();
-        let mut op = Operator {
+        // Nothing released yet: the new block is the operator, as computed (no copy).
+        let cols = self.columns(&[], vars);
+        Operator {
+            size: vars.len(),
+            stride: vars.len(),
+            d0: cols.d0,
+            a: cols.new,
+            alpha: cols.alpha,
+            gamma: cols.gamma,
             c0,
             beta0,
-            ..Operator::default()
-        };
-        super::woodbury::extend(&mut op, &[], (&[], &[], &[]), self.columns(&[], vars));
-        op
+        }
     }
 
     /// Global displacements at element variables `delta` of the elements `set` (the rest

@@ -211,16 +211,15 @@ impl<'a> LazyLevel<'a> {
         let vars =
             |ks: &[usize]| -> Vec<usize> { ks.iter().flat_map(|&k| [2 * k, 2 * k + 1]).collect() };
         let cols = self.nominal.columns(&vars(&self.set), &vars(new));
-        let (d0, alpha, gamma) = (cols.d0.clone(), cols.alpha.clone(), cols.gamma.clone());
         woodbury::extend(
             &mut self.op,
             &self.released_vars,
             (&self.d0, &self.alpha0, &self.gamma0),
-            cols,
+            &cols,
         );
-        self.d0.extend(d0);
-        self.alpha0.extend(alpha);
-        self.gamma0.extend(gamma);
+        self.d0.extend(cols.d0);
+        self.alpha0.extend(cols.alpha);
+        self.gamma0.extend(cols.gamma);
         for &k in new {
             self.position[k] = self.set.len();
             self.set.push(k);
@@ -344,14 +343,14 @@ impl Level for LazyLevel<'_> {
             .flat_map(|&k| [out.z[2 * k], out.z[2 * k + 1]])
             .collect();
         let states: Vec<ElementState> = self.set.iter().map(|&k| out.states[k]).collect();
-        let before: Vec<bool> = self.released.clone();
-        if super::release_failed(&self.sub, (&z, &states), &mut self.released, &mut self.op) {
+        let op = &mut self.op;
+        let newly = super::release_failed(&self.sub, (&z, &states), &mut self.released, |vars| {
+            woodbury::release(op, vars)
+        });
+        if !newly.is_empty() {
             self.iteration.chord = None;
-            for (q, (b, a)) in before.iter().zip(&self.released).enumerate() {
-                if a & !b {
-                    self.released_vars.extend([2 * q, 2 * q + 1]);
-                }
-            }
+            self.released_vars
+                .extend(newly.iter().flat_map(|&q| [2 * q, 2 * q + 1]));
         }
     }
 

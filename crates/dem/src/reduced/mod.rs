@@ -96,12 +96,15 @@ impl Level for ReducedLevel<'_> {
     }
 
     fn committed(&mut self, out: &LevelOutput) {
-        if release_failed(
+        // The operator is copied from the condensed one only when a bond is first released.
+        let operator = &mut self.operator;
+        let newly = release_failed(
             self.elements,
             (&out.z, &out.states),
             &mut self.released,
-            self.operator.to_mut(),
-        ) {
+            |vars| woodbury::release(operator.to_mut(), vars),
+        );
+        if !newly.is_empty() {
             self.iteration.chord = None;
         }
         if let Some(m) = self.monitor.as_mut() {
@@ -129,16 +132,16 @@ impl Level for ReducedLevel<'_> {
 }
 
 /// Takes the nominal springs of failed bonds and contacts that stand open out of the iterated
-/// operator `op` (over `elements`, at variables and states `step`): they carry nothing, so they would only
+/// operator by `release` (over `elements`, at variables and states `step`): they carry nothing, so they would only
 /// grow the dense active-set system. One that closes again comes back as active, its spring
-/// then wholly its deviation. True if the operator changed.
+/// then wholly its deviation. Returns the elements released now.
 fn release_failed(
     elements: &[Element],
     (z, states): (&[f64], &[ElementState]),
     released: &mut [bool],
-    op: &mut Operator,
-) -> bool {
-    let mut changed = false;
+    mut release: impl FnMut([usize; 2]) -> bool,
+) -> Vec<usize> {
+    let mut newly = Vec::new();
     for (k, (e, st)) in elements.iter().zip(states).enumerate() {
         // Failed bonds and open contacts; an intact bond at zero opening carries nothing
         // either, but it will.
@@ -153,10 +156,10 @@ fn release_failed(
         if r.normal_n != 0.0 || r.shear_n != 0.0 {
             continue;
         }
-        if woodbury::release(op, [2 * k, 2 * k + 1]) {
+        if release([2 * k, 2 * k + 1]) {
             released[k] = true;
-            changed = true;
+            newly.push(k);
         }
     }
-    changed
+    newly
 }

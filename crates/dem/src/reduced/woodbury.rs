@@ -92,7 +92,7 @@ pub(crate) fn extend(
     c: &mut Operator,
     released: &[usize],
     nominal_released: (&[f64], &[f64], &[f64]),
-    cols: NewColumns,
+    cols: &NewColumns,
 ) {
     let (d0_r, alpha0, gamma0) = nominal_released;
     let old = c.size;
@@ -274,7 +274,7 @@ mod tests {
                 &mut op,
                 &[0, 1, 4, 5],
                 (&c.d0[..6], &nominal.alpha, &nominal.gamma),
-                cols,
+                &cols,
             );
             let all: Vec<usize> = (0..10).collect();
             let mut d0 = c.d0.clone();

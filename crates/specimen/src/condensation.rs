@@ -1,0 +1,138 @@
+//! The cache of condensed operators and K0 factors across forward runs: a calibration that
+//! varies strength, fracture energy or E condenses once.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+
+use fracfit_dem::DemError;
+use fracfit_dem::reduced;
+use serde::Serialize;
+
+use crate::build::{Growth, Model};
+use crate::scene::{Scene, SpecimenSpec};
+use crate::simulate::problem_of;
+
+/// Condensed operators of the scenes run so far, keyed by what they depend on: geometry,
+/// packing, plane, ν, region and growth. Strength, fracture energy, softening and friction
+/// are not in the key, so a calibration that varies them condenses once; nor is E, because
+/// every stiffness is proportional to it and the operator of another E is a rescaling.
+#[derive(Debug, Default)]
+pub struct CondensationCache {
+    entries: HashMap<String, (f64, Arc<reduced::Condensed>)>,
+    /// K0 factors for the lazy level, keyed like `entries` without a growth.
+    nominals: HashMap<String, (f64, Arc<reduced::Nominal>)>,
+    /// Lookups answered from the cache.
+    pub hits: usize,
+    /// Of those, lookups answered by rescaling for another E.
+    pub rescaled: usize,
+    /// Lookups that condensed.
+    pub misses: usize,
+}
+
+#[derive(Serialize)]
+struct CacheKey<'a> {
+    specimen: &'a SpecimenSpec,
+    radius_mm: f64,
+    arrangement: &'static str,
+    plane: fracfit_dem::Plane,
+    poisson_ratio: f64,
+    region: &'static str,
+    growth: Option<(f64, &'a std::collections::BTreeSet<(usize, usize)>)>,
+    microstructure: Option<crate::microstructure::MicrostructureSpec>,
+}
+
+/// The microstructure as the operator sees it: strengths, energies and softening cleared,
+/// moduli relative to the mastic's.
+fn elastic_part(scene: &Scene) -> Option<crate::microstructure::MicrostructureSpec> {
+    let mut m = scene.microstructure.clone()?;
+    let e_ref = scene.reference_modulus_gpa();
+    for (_, p) in m.phases.named_mut() {
+        p.strength_mpa = 0.0;
+        p.fracture_energy_j_m2 = 0.0;
+        p.softening = None;
+        p.youngs_modulus_gpa = p.youngs_modulus_gpa.map(|e| e / e_ref);
+    }
+    Some(m)
+}
+
+impl CondensationCache {
+    /// The key of a scene (and its growth, for the reduced level on `"everywhere"`).
+    pub fn key(scene: &Scene, growth: Option<&Growth>) -> String {
+        let everywhere = scene.fracture_region == crate::scene::FractureRegion::Everywhere;
+        let growth = growth.filter(|_| everywhere);
+        let key = CacheKey {
+            specimen: &scene.specimen,
+            radius_mm: scene.packing.radius_mm,
+            arrangement: scene.arrangement().name(),
+            plane: scene.plane,
+            poisson_ratio: scene.material.poisson_ratio,
+            region: scene.fracture_region.name(),
+            growth: growth.map(|g| (g.half_width_m, &g.extra)),
+            microstructure: elastic_part(scene),
+        };
+        serde_json::to_string(&key).unwrap_or_default()
+    }
+
+    pub(crate) fn get_or_condense(
+        &mut self,
+        scene: &Scene,
+        growth: &Growth,
+        model: &Model,
+    ) -> Result<Arc<reduced::Condensed>, DemError> {
+        let key = (
+            Self::key(scene, Some(growth)),
+            scene.reference_modulus_gpa(),
+        );
+        let counts = (&mut self.hits, &mut self.rescaled, &mut self.misses);
+        get_or_make(
+            &mut self.entries,
+            counts,
+            key,
+            || reduced::condense(&problem_of(model)),
+            reduced::Condensed::scaled,
+        )
+    }
+}
+
+/// The cached entry under `key` (with the E it was made for), rescaled to `e_gpa` if it was
+/// made for another, or a new one from `make`; `counts` are (hits, rescaled, misses).
+fn get_or_make<T>(
+    entries: &mut HashMap<String, (f64, Arc<T>)>,
+    counts: (&mut usize, &mut usize, &mut usize),
+    (key, e_gpa): (String, f64),
+    make: impl FnOnce() -> Result<T, DemError>,
+    rescale: impl FnOnce(&T, f64) -> T,
+) -> Result<Arc<T>, DemError> {
+    let (hits, rescaled, misses) = counts;
+    if let Some((e_ref, c)) = entries.get(&key) {
+        *hits += 1;
+        if *e_ref == e_gpa {
+            return Ok(Arc::clone(c));
+        }
+        *rescaled += 1;
+        return Ok(Arc::new(rescale(c, e_gpa / e_ref)));
+    }
+    *misses += 1;
+    let c = Arc::new(make()?);
+    entries.insert(key, (e_gpa, Arc::clone(&c)));
+    Ok(c)
+}
+
+impl CondensationCache {
+    /// K0's factor of a scene's model with every region bond cohesive (the lazy level's).
+    pub(crate) fn get_or_factor(
+        &mut self,
+        scene: &Scene,
+        model: &Model,
+    ) -> Result<Arc<reduced::Nominal>, DemError> {
+        let key = (Self::key(scene, None), scene.reference_modulus_gpa());
+        let counts = (&mut self.hits, &mut self.rescaled, &mut self.misses);
+        get_or_make(
+            &mut self.nominals,
+            counts,
+            key,
+            || reduced::Nominal::new(&problem_of(model)),
+            reduced::Nominal::scaled,
+        )
+    }
+}
