@@ -29,15 +29,10 @@ fn softening() -> impl Strategy<Value = Vec<String>> {
 /// The specimens drawn from, and the range of the friction coefficient.
 type Examples = (&'static [&'static str], std::ops::Range<f64>);
 
-/// What the suite holds to: the SE(B), with a nose that holds the beam (μ ≥ 0.3). Below
-/// μ ≈ 0.1 its nose slips and a weak beam (σt = 0.5 MPa) ended 2.5 % out of balance; open.
-const HELD: Examples = (&["seb_gregoire2013.json"], 0.3..1.0);
-
-/// Both specimens. The DC(T)'s first step can fail to converge (its pin contacts flip between
-/// open, stuck and sliding at zero gap); cut to loads below the absolute force tolerance, the
-/// run then ends out of balance (E = 1–5 GPa, μ = 0.05–0.5: 1.3 % to 100 %, the pins' friction
-/// work and the stored energy being noise at that load) or in NoConvergence. Open in the
-/// issue on hard cases; run with `--ignored`.
+/// Both specimens over the documented ranges, μ from 0.05 (a slipping SE(B) nose, DC(T) pins
+/// that flip between open, stuck and sliding at zero gap). Until the residual had to be within
+/// 0.1 % of the load too, a DC(T) whose first step was cut to a fraction of a newton ended up
+/// to 100 % out of balance there (see the regressions below).
 const BOTH: Examples = (
     &["dct_homogeneous.json", "seb_gregoire2013.json"],
     0.05..1.0,
@@ -99,7 +94,7 @@ fn check(c: &Case) -> Result<(), TestCaseError> {
 
 /// The suite's draw is fixed (the same 64 scenes every run), so that CI does not pass or fail
 /// by the luck of the draw; `PROPTEST_RNG_SEED` and `PROPTEST_CASES` draw others.
-fn held_config() -> ProptestConfig {
+fn fixed_config() -> ProptestConfig {
     let var = |name: &str| std::env::var(name).ok().and_then(|v| v.parse().ok());
     let seed = var("PROPTEST_RNG_SEED").unwrap_or(20_261_215);
     ProptestConfig {
@@ -111,20 +106,10 @@ fn held_config() -> ProptestConfig {
 }
 
 proptest! {
-    #![proptest_config(held_config())]
+    #![proptest_config(fixed_config())]
 
     #[test]
-    fn random_scenes_end_with_a_balanced_curve_or_a_typed_error(c in case(HELD)) {
-        check(&c)?;
-    }
-}
-
-proptest! {
-    #![proptest_config(ProptestConfig::with_cases(64))]
-
-    #[test]
-    #[ignore = "open: DC(T)s whose first step fails end out of balance (see BOTH)"]
-    fn random_scenes_of_both_specimens(c in case(BOTH)) {
+    fn random_scenes_end_with_a_balanced_curve_or_a_typed_error(c in case(BOTH)) {
         check(&c)?;
     }
 }
@@ -171,6 +156,59 @@ fn regression_the_first_step_jumped_past_the_elastic_limit() {
             "material.youngs_modulus_gpa=50.26580608408431",
             "material.poisson_ratio=0",
             "material.strength_mpa=0.5",
+            "material.fracture_energy_j_m2=20",
+            "material.friction=0.05",
+            "loading.max_cmod_mm=0.4",
+        ],
+    );
+    assert!(e <= 0.01, "balance {:.3} %", 100.0 * e);
+}
+
+/// Found by the fuzz: the reduced level's first step on a soft DC(T) (E = 2 GPa, μ = 0.5)
+/// did not converge and was cut to 0.06 µm of CMOD, 0.33 N, where the absolute force
+/// tolerance (0.022 N) is 7 % of the load: it "converged" there and the run ended 2.2 % out of
+/// balance. The residual must now also be within 0.1 % of the load, so that step fails and
+/// the run falls back to the full level, which says so.
+#[test]
+fn regression_a_first_step_cut_to_a_tiny_load_converged_on_noise() {
+    let set: Vec<String> = [
+        "packing.radius_mm=1.1",
+        "material.youngs_modulus_gpa=2",
+        "material.friction=0.5",
+        "loading.max_cmod_mm=0.4",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    let scene = Scene::parse(&example("dct_homogeneous.json"), &set).expect("valid scene");
+    let s = simulate(&scene, &mut |_| {}).expect("runs").summary;
+    assert!(
+        s.energy_balance_error <= 0.01,
+        "balance {:.3} %",
+        100.0 * s.energy_balance_error
+    );
+    let first = s.curve.get(1).expect("a first step");
+    assert!(
+        first[1] > 1.0,
+        "the first step stopped at {:.3} N ({} )",
+        first[1],
+        s.solver
+    );
+}
+
+/// Found by the fuzz: an SE(B) on nearly frictionless supports (μ = 0.05) ended 2.3 % out of
+/// balance on the reduced level (and, once contacts a failed step left open were taken out,
+/// in a zero curve: the nose's contact alone held the beam). Such contacts now stay in, and
+/// `"auto"` runs the full level when the reduced one ends more than 1 % out of balance.
+#[test]
+fn regression_a_slipping_seb_ended_out_of_balance_on_the_reduced_level() {
+    let e = balance(
+        "seb_gregoire2013.json",
+        &[
+            "packing.radius_mm=1.126862463292378",
+            "material.youngs_modulus_gpa=25.936490968359358",
+            "material.poisson_ratio=0.12696221461666074",
+            "material.strength_mpa=4.780869345879825",
             "material.fracture_energy_j_m2=20",
             "material.friction=0.05",
             "loading.max_cmod_mm=0.4",

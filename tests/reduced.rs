@@ -157,9 +157,10 @@ fn cache_counts(cache: &fracfit_specimen::simulate::CondensationCache) -> (usize
     (cache.hits, cache.misses)
 }
 
-/// At ν = 0.1 the pin contacts slide and the reduced iteration diverged (residual 1.8e18 N);
-/// `"auto"` now falls back to the full level and says so. The reduced level asked for by
-/// name still fails there: a known limitation, reported as a typed error.
+/// At ν = 0.1 the pin contacts slide and the reduced iteration diverged (residual 1.8e18 N),
+/// so `"auto"` fell back to the full level. Since contacts that a failed step leaves open are
+/// taken out of the operator and the step retried, the reduced level runs there and matches
+/// the full one.
 #[test]
 fn regression_reduced_level_diverged_with_sliding_pins_at_low_poisson_ratio() {
     let set = [
@@ -168,18 +169,42 @@ fn regression_reduced_level_diverged_with_sliding_pins_at_low_poisson_ratio() {
         "material.poisson_ratio=0.1",
     ];
     let auto = summary("dct_homogeneous.json", "auto", &set);
-    assert!(auto.solver.contains("did not converge"), "{}", auto.solver);
+    assert_eq!(auto.solver, "quasi-static reduced");
     let full = summary("dct_homogeneous.json", "full", &set);
-    assert_eq!(auto.peak_force_n, full.peak_force_n);
-    let mut all: Vec<String> = set.iter().map(|s| s.to_string()).collect();
-    all.push("solver.level=reduced".into());
-    let scene = Scene::parse(&example("dct_homogeneous.json"), &all).expect("scene");
-    assert!(matches!(
-        simulate(&scene, &mut |_| {}),
-        Err(fracfit_specimen::simulate::SimulateError::Solver(
-            fracfit_dem::DemError::NoConvergence { .. }
-        ))
-    ));
+    let (rms, _) = curve_difference_pct(&full.curve, &auto.curve);
+    let peak = (auto.peak_force_n / full.peak_force_n - 1.0).abs() * 100.0;
+    assert!(rms <= 0.1 && peak <= 0.1, "RMS {rms} %, peak {peak} %");
+}
+
+/// Issue 18: the reduced level converges on the default DC(T) and SE(B) at every radius
+/// from 1.0 to 0.4 mm in steps of 0.05 mm (asked for by name, so a fallback would be an
+/// error), with the energy balanced.
+#[test]
+fn the_reduced_level_converges_on_every_radius_from_one_to_four_tenths_of_a_mm() {
+    for name in ["dct_homogeneous.json", "seb_gregoire2013.json"] {
+        for k in 0..=12 {
+            let r = 1.0 - 0.05 * f64::from(k);
+            let set = [
+                format!("packing.radius_mm={r:.2}"),
+                "solver.level=reduced".into(),
+            ];
+            let scene = Scene::parse(&example(name), &set).expect("scene");
+            let s = simulate(&scene, &mut |_| {})
+                .unwrap_or_else(|e| panic!("{name} at R = {r:.2} mm: {e}"))
+                .summary;
+            println!(
+                "{name} R = {r:.2} mm: peak {:.1} N, balance {:.3} %, {:.2} s",
+                s.peak_force_n,
+                100.0 * s.energy_balance_error,
+                s.wall_s
+            );
+            assert!(
+                s.energy_balance_error <= 0.01,
+                "{name} at R = {r:.2} mm: balance {:.3} %",
+                100.0 * s.energy_balance_error
+            );
+        }
+    }
 }
 
 /// A weak inclusion (a weak, brittle "aggregate" disk: 0.1 MPa, 0.3 J/m² of radius 4.5 mm centred 9 mm off the
@@ -266,4 +291,21 @@ fn a_weak_inclusion_off_the_ligament_makes_the_region_grow_and_the_result_matche
             .is_some_and(|u| u < 0.95)
     );
     assert!(rms <= 0.1, "lazy: curves differ by {rms} % RMS of peak");
+}
+
+/// The reduced level's first step on the default DC(T) at R = 0.85, 0.75 and 0.7 mm never
+/// converged (a residual of 5 N at every step size): pin contacts that open in the iteration
+/// leave a variable whose compatibility row is nearly singular (1 − A·d0 ≈ 0), and `"auto"`
+/// fell back to the full level (5–12 s instead of under 1 s). A step that fails now takes the
+/// contacts its last iterate left open out of the operator (Woodbury) and is retried once.
+#[test]
+fn regression_the_reduced_level_fell_back_at_ordinary_radii() {
+    let set = ["packing.radius_mm=0.85", "loading.max_cmod_mm=0.3"];
+    let auto = summary("dct_homogeneous.json", "auto", &set);
+    assert_eq!(auto.solver, "quasi-static reduced");
+    let full = summary("dct_homogeneous.json", "full", &set);
+    let (rms, _) = curve_difference_pct(&full.curve, &auto.curve);
+    let peak = (auto.peak_force_n / full.peak_force_n - 1.0).abs() * 100.0;
+    println!("R = 0.85 mm: reduced against full: RMS {rms:.4} % of peak, peak {peak:.4} %");
+    assert!(rms <= 0.1 && peak <= 0.1, "RMS {rms} %, peak {peak} %");
 }

@@ -405,6 +405,18 @@ pub fn area(points: impl Iterator<Item = (f64, f64)>) -> f64 {
     total
 }
 
+/// Largest energy imbalance of a quasi-static run that `"auto"` accepts from the reduced
+/// level before it runs the full one (–).
+pub const MAX_BALANCE_ERROR: f64 = 0.01;
+
+/// Largest relative imbalance over the steps of a run (–).
+fn max_balance_error(records: &[Record]) -> f64 {
+    records
+        .iter()
+        .map(Record::energy_balance_error)
+        .fold(0.0, f64::max)
+}
+
 /// Runs a scene; `progress` hears after every step.
 pub fn simulate(
     scene: &Scene,
@@ -433,11 +445,22 @@ pub fn simulate_cached(
     } = match level {
         SolverLevel::Reduced => match solve_reduced(scene, cache, progress) {
             // "auto" falls back to the full level where the reduced iteration fails (seen
-            // with sliding pin contacts at ν = 0.1); asked for by name, the failure stands.
+            // with sliding pin contacts at ν = 0.1) or ends out of balance (an SE(B) whose
+            // nose slips at μ = 0.05 ended 2.3 % out); asked for by name, the result stands.
             Err(SimulateError::Solver(DemError::NoConvergence { .. }))
                 if scene.solver.level == SolverLevel::Auto =>
             {
                 fallback = Some("the reduced level did not converge".into());
+                solve_full(scene, progress)?
+            }
+            Ok(solved)
+                if scene.solver.level == SolverLevel::Auto
+                    && max_balance_error(&solved.run.records) > MAX_BALANCE_ERROR =>
+            {
+                fallback = Some(format!(
+                    "the reduced level ended {:.2} % out of balance",
+                    100.0 * max_balance_error(&solved.run.records)
+                ));
                 solve_full(scene, progress)?
             }
             other => other?,
@@ -492,15 +515,8 @@ pub fn simulate_cached(
             .map_or(scene.material.fracture_energy_j_m2, |m| {
                 m.phases.mastic.fracture_energy_j_m2
             }),
-        energy_balance_error: explicit.map_or_else(
-            || {
-                records
-                    .iter()
-                    .map(Record::energy_balance_error)
-                    .fold(0.0, f64::max)
-            },
-            |x| x.energy_balance_error,
-        ),
+        energy_balance_error: explicit
+            .map_or_else(|| max_balance_error(&records), |x| x.energy_balance_error),
         time_steps: explicit.map(|x| x.time_steps),
         dt_s: explicit.map(|x| x.dt_s),
         kinetic_to_strain_max: explicit.map(|x| x.kinetic_to_strain_max),

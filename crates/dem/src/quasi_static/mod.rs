@@ -287,6 +287,29 @@ pub trait Level {
     }
 }
 
+/// Largest force residual as a share of the load (–). Below `tolerance_n / RELATIVE_TOLERANCE`
+/// of load the absolute tolerance alone would accept an iterate whose residual is a sizeable
+/// share of the load: a DC(T) whose first step was cut to 0.3 N then ended 2 % out of
+/// balance with a tolerance of 0.02 N.
+pub const RELATIVE_TOLERANCE: f64 = 1e-3;
+
+/// The force residual a step at load `load_n` must reach: the absolute tolerance, or
+/// [`RELATIVE_TOLERANCE`] of the load where that is smaller (never below a millionth of the
+/// absolute tolerance, which rounding can reach).
+pub fn residual_tolerance_n(tolerance_n: f64, load_n: f64) -> f64 {
+    (RELATIVE_TOLERANCE * load_n.abs()).clamp(1e-6 * tolerance_n, tolerance_n)
+}
+
+/// A step whose residual grows past this multiple of its first one (or of the tolerance, if
+/// larger) is diverging: it fails at once rather than after all its iterations (the reduced
+/// level's first step on a soft DC(T) reached 10¹⁰¹ N).
+pub const DIVERGENCE_FACTOR: f64 = 1e8;
+
+/// True when a step's residual `residual_n` shows divergence from `first_n` (N).
+pub fn diverging(residual_n: f64, first_n: f64, tolerance_n: f64) -> bool {
+    !residual_n.is_finite() || residual_n > DIVERGENCE_FACTOR * first_n.max(tolerance_n)
+}
+
 /// What a level's step needs.
 #[derive(Debug)]
 pub struct LevelInput<'s> {
@@ -560,6 +583,22 @@ fn next_step(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_residual_grown_by_eight_orders_is_diverging() {
+        assert!(!diverging(1e3, 1e-3, 1e-2));
+        assert!(diverging(1e7, 1e-3, 1e-2));
+        assert!(diverging(f64::NAN, 1.0, 1e-2));
+        assert!(!diverging(5e7, 1.0, 1e-2));
+    }
+
+    #[test]
+    fn the_residual_tolerance_is_the_absolute_one_or_a_share_of_a_small_load() {
+        assert_eq!(residual_tolerance_n(0.02, 1000.0), 0.02);
+        assert_eq!(residual_tolerance_n(0.02, -1000.0), 0.02);
+        assert!((residual_tolerance_n(0.02, 0.33) - 0.33e-3).abs() < 1e-15);
+        assert_eq!(residual_tolerance_n(0.02, 0.0), 0.02e-6);
+    }
 
     /// The balance error was reported as 0 whenever the external work was not positive, which
     /// hid a load point that had run away.

@@ -16,6 +16,14 @@ use super::operator::{Operator, axpy};
 const NEWTON_ITERATIONS: usize = 8;
 /// A chord step is taken while each iteration cuts the residual to at most this share.
 const CHORD_CONTRACTION: f64 = 0.25;
+/// Secant iterations with one factored system before it is refactored.
+const SECANT_ITERATIONS_PER_FACTOR: usize = 12;
+
+/// True when every element of `inner` (sorted) is in `outer` (sorted).
+fn covers(outer: &[usize], inner: &[usize]) -> bool {
+    let mut rest = outer.iter();
+    inner.iter().all(|k| rest.any(|o| o == k))
+}
 
 /// The iteration's memory between steps: the last factored active-set system, reused while
 /// it contracts (also into the next step), and how many were factored.
@@ -25,6 +33,8 @@ pub(crate) struct ActiveSet {
     pub factorisations: usize,
     /// The last factored system.
     pub chord: Option<Chord>,
+    /// The last iterate of a step that did not converge: variables and trial states.
+    pub unconverged: Option<(Vec<f64>, Vec<ElementState>)>,
 }
 
 /// Element forces, 2×2 iteration blocks (∂F/∂δ − D0) and trial states at δ.
@@ -128,6 +138,8 @@ impl ActiveSet {
         let mut mode = Linearisation::Tangent;
         let mut residual_n = f64::INFINITY;
         let mut rising = 0;
+        let mut secant_uses = 0;
+        let mut first_n = f64::INFINITY;
         for it in 0..=max_iterations {
             let ev = evaluate(elements, &delta, committed, &c.d0, mode);
             let g: Vec<f64> = (0..n).map(|i| ev.force[i] - c.d0[i] * delta[i]).collect();
@@ -145,11 +157,15 @@ impl ActiveSet {
             let r2 = p * c.c0 - vars.iter().map(|&j| c.gamma[j] * g[j]).sum::<f64>() - target_m;
             let previous_n = residual_n;
             residual_n = (0..n).map(|i| (scale[i] * r1[i]).abs()).fold(0.0, f64::max);
-            if !residual_n.is_finite() || !p.is_finite() {
+            if it == 0 {
+                first_n = residual_n;
+            }
+            if crate::quasi_static::diverging(residual_n, first_n, tolerance_n) || !p.is_finite() {
                 return Err(StepFailure::NotConverged { residual_n });
             }
             // The CMOD condition is nonlinear here (through G): hold it to what the force
             // tolerance means in CMOD.
+            let tolerance_n = crate::quasi_static::residual_tolerance_n(tolerance_n, p);
             let cmod_tolerance_m = 1e-9 * target_m.abs() + tolerance_n * c.c0.abs();
             if it > 0 && residual_n <= tolerance_n && r2.abs() <= cmod_tolerance_m {
                 let load_point_m =
@@ -167,6 +183,7 @@ impl ActiveSet {
                 });
             }
             if it == max_iterations {
+                self.unconverged = Some((delta, ev.states));
                 break;
             }
             // Newton with the tangent until the residual stops falling, then secant steps
@@ -189,17 +206,32 @@ impl ActiveSet {
             let smooth = active
                 .iter()
                 .all(|&k| matches!(elements[k].law, ElementLaw::Cohesive(_)));
-            let keep = mode == Linearisation::Tangent
+            let keep_tangent = mode == Linearisation::Tangent
                 && smooth
                 && contracting
                 && chord.as_ref().is_some_and(|c| c.active == active);
-            if !keep {
+            // A secant system is kept for some iterations, as the full level keeps its factor,
+            // while it covers every active element: Anderson then accelerates one fixed map.
+            // Refactored at every iteration, the map changed as the pins' contacts flipped and
+            // the first step of a DC(T) at R = 0.7 mm never converged.
+            let keep_secant = mode == Linearisation::Secant
+                && secant_uses < SECANT_ITERATIONS_PER_FACTOR
+                && chord.as_ref().is_some_and(|c| covers(&c.active, &active));
+            if keep_secant {
+                secant_uses += 1;
+            } else if !keep_tangent {
                 chord = Some(self.factor_active(c, &active, &ev.blocks)?);
+                if mode == Linearisation::Secant {
+                    secant_uses = 1;
+                    aa.clear();
+                }
             }
             let Some(ch) = chord.as_ref() else {
                 return Err(StepFailure::NotConverged { residual_n });
             };
-            let (ds, dp) = match ch.solve(&active, &r1, r2) {
+            let active = &ch.active;
+            let vars: Vec<usize> = active.iter().flat_map(|&k| [2 * k, 2 * k + 1]).collect();
+            let (ds, dp) = match ch.solve(active, &r1, r2) {
                 Ok(step) => step,
                 Err(e) => {
                     self.chord = None;

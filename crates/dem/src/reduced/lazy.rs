@@ -344,9 +344,13 @@ impl Level for LazyLevel<'_> {
             .collect();
         let states: Vec<ElementState> = self.set.iter().map(|&k| out.states[k]).collect();
         let op = &mut self.op;
-        let newly = super::release_failed(&self.sub, (&z, &states), &mut self.released, |vars| {
-            woodbury::release(op, vars)
-        });
+        let newly = super::release_failed(
+            &self.sub,
+            (&z, &states),
+            &mut self.released,
+            |vars| woodbury::release(op, vars),
+            super::ReleaseOf::FailedAndOpen,
+        );
         if !newly.is_empty() {
             self.iteration.chord = None;
             self.released_vars

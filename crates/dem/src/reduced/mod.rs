@@ -103,6 +103,7 @@ impl Level for ReducedLevel<'_> {
             (&out.z, &out.states),
             &mut self.released,
             |vars| woodbury::release(operator.to_mut(), vars),
+            ReleaseOf::FailedAndOpen,
         );
         if !newly.is_empty() {
             self.iteration.chord = None;
@@ -126,9 +127,57 @@ impl Level for ReducedLevel<'_> {
     fn solve_step(&mut self, input: LevelInput<'_>) -> Result<LevelOutput, StepFailure> {
         // The residual in force with the condensed springs (a released bond's too).
         let scale = &self.condensed.operator.d0;
-        self.iteration
+        let retry = LevelInput {
+            z: input.z.clone(),
+            ..input
+        };
+        let failure = match self
+            .iteration
             .iterate(self.elements, &self.operator, scale, input)
+        {
+            Err(StepFailure::NotConverged { residual_n }) => residual_n,
+            done => return done,
+        };
+        // Contacts left open by the failed iteration are taken out of the operator and the
+        // step retried once: an open contact's variable is then no longer an ill-posed
+        // compatibility condition (1 − A·d0 ≈ 0 for a pin held by its contacts alone), on
+        // which the first step of the DC(T) at R = 0.7 mm stalled at 5 N of residual at
+        // every step size.
+        let newly = match self.iteration.unconverged.take() {
+            Some((z, states)) => {
+                let operator = &mut self.operator;
+                release_failed(
+                    self.elements,
+                    (&z, &states),
+                    &mut self.released,
+                    |vars| woodbury::release_keeping(operator.to_mut(), vars, RETRY_MIN_SHARE),
+                    ReleaseOf::OpenContacts,
+                )
+            }
+            None => Vec::new(),
+        };
+        if newly.is_empty() {
+            return Err(StepFailure::NotConverged {
+                residual_n: failure,
+            });
+        }
+        self.iteration.chord = None;
+        self.iteration
+            .iterate(self.elements, &self.operator, scale, retry)
     }
+}
+
+/// Share of the stiffness along a contact's variables that the body must keep without it for
+/// the contact to be taken out at a failed step (–): not at a mechanism's edge.
+const RETRY_MIN_SHARE: f64 = 1e-3;
+
+/// Which elements [`release_failed`] may take out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum ReleaseOf {
+    /// Failed bonds and open contacts (at a committed step).
+    FailedAndOpen,
+    /// Open contacts only (at an unconverged iterate, whose bond states are trial ones).
+    OpenContacts,
 }
 
 /// Takes the nominal springs of failed bonds and contacts that stand open out of the iterated
@@ -140,13 +189,14 @@ fn release_failed(
     (z, states): (&[f64], &[ElementState]),
     released: &mut [bool],
     mut release: impl FnMut([usize; 2]) -> bool,
+    of: ReleaseOf,
 ) -> Vec<usize> {
     let mut newly = Vec::new();
     for (k, (e, st)) in elements.iter().zip(states).enumerate() {
         // Failed bonds and open contacts; an intact bond at zero opening carries nothing
         // either, but it will.
         let open = match e.law {
-            ElementLaw::Cohesive(_) => e.is_failed(st),
+            ElementLaw::Cohesive(_) => of == ReleaseOf::FailedAndOpen && e.is_failed(st),
             ElementLaw::Contact(_) => true,
         };
         if released[k] || !open {

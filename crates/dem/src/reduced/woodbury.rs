@@ -10,6 +10,13 @@ use super::operator::{Operator, axpy};
 /// c0' = c0 + γ_kᵀ·M·α_k and β0' = β0 + α_kᵀ·M·α_k. Returns false (and changes nothing) if
 /// the rest of the body would be unstable without them.
 pub(crate) fn release(c: &mut Operator, vars: [usize; 2]) -> bool {
+    release_keeping(c, vars, 1e-12)
+}
+
+/// [`release`], refused unless the body keeps at least `min_share` of its stiffness along
+/// each released variable (1 − A_kk·E ≥ `min_share`): a spring that alone holds a part of the
+/// body (a rigid nose on a nearly frictionless beam) would leave a near-mechanism.
+pub(crate) fn release_keeping(c: &mut Operator, vars: [usize; 2], min_share: f64) -> bool {
     let n = c.size;
     let comps: Vec<usize> = vars.into_iter().filter(|&i| c.d0[i] > 0.0).collect();
     // S = E⁻¹ − A_kk, inverted in closed form (1×1 or 2×2).
@@ -17,7 +24,7 @@ pub(crate) fn release(c: &mut Operator, vars: [usize; 2]) -> bool {
         [] => return false,
         &[p] => {
             let s = 1.0 / c.d0[p] - c.at(p, p);
-            if !(s.is_finite() && s > 1e-12 / c.d0[p]) {
+            if !(s.is_finite() && s > min_share / c.d0[p]) {
                 return false;
             }
             vec![vec![1.0 / s]]
@@ -28,7 +35,8 @@ pub(crate) fn release(c: &mut Operator, vars: [usize; 2]) -> bool {
                 [-c.at(q, p), 1.0 / c.d0[q] - c.at(q, q)],
             ];
             let det = s[0][0] * s[1][1] - s[0][1] * s[1][0];
-            if !(det.is_finite() && s[0][0] > 0.0 && det > 1e-12 * (s[0][0] * s[1][1]).abs()) {
+            let kept = s[0][0] * c.d0[p] > min_share && s[1][1] * c.d0[q] > min_share;
+            if !(det.is_finite() && kept && det > min_share * (s[0][0] * s[1][1]).abs()) {
                 return false;
             }
             vec![
