@@ -287,3 +287,34 @@ fn regression_the_full_levels_secant_steps_stayed_at_the_first_steps_size() {
     assert!(rms <= 0.1, "curves differ by {rms} % RMS of peak");
     assert!((own.peak_force_n / fine.peak_force_n - 1.0).abs() <= 1e-3);
 }
+
+/// With 10–20 % air voids the generated DC(T) was singular at once ("the stiffness matrix is
+/// singular"): voids left chains of particles with two bonds each, a rope that bends freely
+/// (n particles: 3n motions, 2n + 2 constraints). Such particles, parts hanging on one bond,
+/// and parts held only across the notch are now dropped with the detached ones.
+#[test]
+fn regression_voids_left_floppy_chains_that_made_the_stiffness_singular() {
+    for voids in ["0.1", "0.2"] {
+        for seed in ["1", "2"] {
+            let scene = case(
+                2,
+                &[
+                    "packing.radius_mm=1.0",
+                    &format!("microstructure.generated.air_voids={voids}"),
+                    &format!("microstructure.generated.seed={seed}"),
+                    "loading.max_cmod_mm=0.05",
+                ],
+            );
+            let s = simulate(&scene, &mut |_| {})
+                .unwrap_or_else(|e| panic!("voids {voids}, seed {seed}: {e}"))
+                .summary;
+            let phases = s.phases.expect("phase counts");
+            println!(
+                "voids {voids}, seed {seed}: {} detached, peak {:.1} N",
+                phases.detached_particles, s.peak_force_n
+            );
+            assert!(phases.detached_particles > 0, "voids {voids}, seed {seed}");
+            assert!(s.peak_force_n > 0.0 && s.energy_balance_error <= 0.01);
+        }
+    }
+}

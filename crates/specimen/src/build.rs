@@ -43,6 +43,15 @@ impl CrackLine {
         self.along(x, y) < self.tip_m && self.across(x, y).abs() < 0.5 * self.notch_width_m
     }
 
+    /// True when particles `i` and `j` of `particles` touch across the notch, where they are
+    /// never bonded.
+    pub fn cuts(&self, particles: &Particles, i: usize, j: usize) -> bool {
+        let (xi, yi) = (particles.x_m[i], particles.y_m[i]);
+        let (xj, yj) = (particles.x_m[j], particles.y_m[j]);
+        self.across(xi, yi) * self.across(xj, yj) < 0.0
+            && self.along(0.5 * (xi + xj), 0.5 * (yi + yj)) < self.tip_m
+    }
+
     /// Ligament length (m).
     pub fn ligament_m(&self) -> f64 {
         self.end_m - self.tip_m
@@ -168,10 +177,11 @@ pub struct Prepared {
 }
 
 /// Assigns phases to a packing filling `bounds` (heterogeneous scenes), removes the voids and
-/// whatever they cut off from the specimen, and makes the bond rules.
+/// whatever they cut off from the specimen (with the notch of `crack`), and makes the bond
+/// rules.
 pub fn prepare(
     scene: &Scene,
-    particles: Particles,
+    (particles, crack): (Particles, &CrackLine),
     bounds: Rect,
     thickness_m: f64,
 ) -> Result<Prepared, SceneError> {
@@ -187,7 +197,7 @@ pub fn prepare(
         .filter(|&k| map.phase[k] != Phase::Void)
         .collect();
     let solid_particles = subset(&particles, &solid);
-    let kept = largest_component(&solid_particles);
+    let kept = crate::rigidity::largest_rigid_component(&solid_particles, crack);
     let keep: Vec<usize> = kept.iter().map(|&k| solid[k]).collect();
     let phases: Vec<Phase> = keep.iter().map(|&k| map.phase[k]).collect();
     let count = |p: Phase| phases.iter().filter(|q| **q == p).count();
@@ -221,34 +231,6 @@ fn subset(particles: &Particles, keep: &[usize]) -> Particles {
         y_m: keep.iter().map(|&k| particles.y_m[k]).collect(),
         radius_m: keep.iter().map(|&k| particles.radius_m[k]).collect(),
     }
-}
-
-/// Indices of the largest set of particles connected through touching pairs.
-fn largest_component(particles: &Particles) -> Vec<usize> {
-    let n = particles.len();
-    let mut parent: Vec<usize> = (0..n).collect();
-    fn root(parent: &mut [usize], mut k: usize) -> usize {
-        while parent[k] != k {
-            parent[k] = parent[parent[k]];
-            k = parent[k];
-        }
-        k
-    }
-    for (i, j) in touching_pairs(particles, CONTACT_TOLERANCE) {
-        let (a, b) = (root(&mut parent, i), root(&mut parent, j));
-        if a != b {
-            parent[a.max(b)] = a.min(b);
-        }
-    }
-    let roots: Vec<usize> = (0..n).map(|k| root(&mut parent, k)).collect();
-    let mut size = vec![0usize; n];
-    for &r in &roots {
-        size[r] += 1;
-    }
-    let Some(best) = (0..n).max_by_key(|&r| (size[r], std::cmp::Reverse(r))) else {
-        return Vec::new();
-    };
-    (0..n).filter(|&k| roots[k] == best).collect()
 }
 
 /// The micro ↔ macro rule's inputs of one phase.
@@ -340,9 +322,8 @@ pub fn bond_packing(
                 particles.y_m[j],
             );
             let crosses = crack.across(xi, yi) * crack.across(xj, yj) < 0.0;
-            let mid = crack.along(0.5 * (xi + xj), 0.5 * (yi + yj));
             let kind = match (crosses, region) {
-                (true, _) if mid < crack.tip_m => Kind::Cut,
+                (true, _) if crack.cuts(particles, i, j) => Kind::Cut,
                 (true, _) => Kind::Cohesive,
                 (false, FractureRegion::Everywhere) => match growth {
                     Some(g)

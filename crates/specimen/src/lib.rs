@@ -21,6 +21,7 @@ pub mod fracture;
 pub mod microstructure;
 pub mod packing;
 pub mod peak;
+pub mod rigidity;
 pub mod rng;
 pub mod scene;
 pub mod seb;

@@ -112,7 +112,7 @@ pub fn build(scene: &Scene, growth: Option<&Growth>, g: &SebGeometry) -> Result<
     };
     let anchor = crack.anchor(arrangement, radius, crack.tip_m);
     let packed = fill_region_anchored(arrangement, radius, bounds, anchor, inside)?;
-    let prepared = prepare(scene, packed, bounds, t)?;
+    let prepared = prepare(scene, (packed, &crack), bounds, t)?;
     let mut particles = prepared.particles;
     let springs = prepared.rules.reference().springs;
     let plan = Plan {
