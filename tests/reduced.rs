@@ -177,12 +177,14 @@ fn regression_reduced_level_diverged_with_sliding_pins_at_low_poisson_ratio() {
 }
 
 /// Issue 18: the reduced level converges on the default DC(T) and SE(B) at every radius
-/// from 1.0 to 0.4 mm in steps of 0.05 mm (asked for by name, so a fallback would be an
-/// error), with the energy balanced.
+/// from 1.0 to 0.35 mm in steps of 0.05 mm (asked for by name, so a fallback would be an
+/// error), with the energy balanced. A divergence test on the residual, tried and reverted,
+/// had made the seed-scale DC(T) fall back to the full level (100 s instead of 5 s).
 #[test]
-fn the_reduced_level_converges_on_every_radius_from_one_to_four_tenths_of_a_mm() {
+fn the_reduced_level_converges_on_every_radius_from_one_to_the_seeds_0_35_mm() {
     for name in ["dct_homogeneous.json", "seb_gregoire2013.json"] {
-        for k in 0..=12 {
+        // Every 0.05 mm from 1.0 to 0.4, then the seed's 0.35 (the main job's level).
+        for k in 0..=13 {
             let r = 1.0 - 0.05 * f64::from(k);
             let set = [
                 format!("packing.radius_mm={r:.2}"),

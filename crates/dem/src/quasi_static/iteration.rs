@@ -116,17 +116,13 @@ pub fn solve_step(
     let mut residual_n = f64::INFINITY;
     let mut aa = Anderson::new(ANDERSON_DEPTH);
     let mut since_factor = 0;
-    let mut first_n = f64::INFINITY;
     for it in 0..=max_iterations {
         let u = system.map().expand(&x);
         let eval = system.evaluate(&u, committed);
         let mut r: Vec<f64> = eval.force.iter().map(|f| -f).collect();
         r[load_unknown] += p;
         residual_n = max_abs(&r);
-        if it == 0 {
-            first_n = residual_n;
-        }
-        if super::diverging(residual_n, first_n, tolerance_n) || !p.is_finite() {
+        if !residual_n.is_finite() || !p.is_finite() {
             return Err(StepFailure::NotConverged { residual_n });
         }
         let gap_m = target_m - gauge.value(&x);

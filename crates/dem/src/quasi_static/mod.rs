@@ -300,16 +300,6 @@ pub fn residual_tolerance_n(tolerance_n: f64, load_n: f64) -> f64 {
     (RELATIVE_TOLERANCE * load_n.abs()).clamp(1e-6 * tolerance_n, tolerance_n)
 }
 
-/// A step whose residual grows past this multiple of its first one (or of the tolerance, if
-/// larger) is diverging: it fails at once rather than after all its iterations (the reduced
-/// level's first step on a soft DC(T) reached 10¹⁰¹ N).
-pub const DIVERGENCE_FACTOR: f64 = 1e8;
-
-/// True when a step's residual `residual_n` shows divergence from `first_n` (N).
-pub fn diverging(residual_n: f64, first_n: f64, tolerance_n: f64) -> bool {
-    !residual_n.is_finite() || residual_n > DIVERGENCE_FACTOR * first_n.max(tolerance_n)
-}
-
 /// What a level's step needs.
 #[derive(Debug)]
 pub struct LevelInput<'s> {
@@ -583,14 +573,6 @@ fn next_step(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn a_residual_grown_by_eight_orders_is_diverging() {
-        assert!(!diverging(1e3, 1e-3, 1e-2));
-        assert!(diverging(1e7, 1e-3, 1e-2));
-        assert!(diverging(f64::NAN, 1.0, 1e-2));
-        assert!(!diverging(5e7, 1.0, 1e-2));
-    }
 
     #[test]
     fn the_residual_tolerance_is_the_absolute_one_or_a_share_of_a_small_load() {

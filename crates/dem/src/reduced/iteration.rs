@@ -139,7 +139,6 @@ impl ActiveSet {
         let mut residual_n = f64::INFINITY;
         let mut rising = 0;
         let mut secant_uses = 0;
-        let mut first_n = f64::INFINITY;
         for it in 0..=max_iterations {
             let ev = evaluate(elements, &delta, committed, &c.d0, mode);
             let g: Vec<f64> = (0..n).map(|i| ev.force[i] - c.d0[i] * delta[i]).collect();
@@ -157,10 +156,7 @@ impl ActiveSet {
             let r2 = p * c.c0 - vars.iter().map(|&j| c.gamma[j] * g[j]).sum::<f64>() - target_m;
             let previous_n = residual_n;
             residual_n = (0..n).map(|i| (scale[i] * r1[i]).abs()).fold(0.0, f64::max);
-            if it == 0 {
-                first_n = residual_n;
-            }
-            if crate::quasi_static::diverging(residual_n, first_n, tolerance_n) || !p.is_finite() {
+            if !residual_n.is_finite() || !p.is_finite() {
                 return Err(StepFailure::NotConverged { residual_n });
             }
             // The CMOD condition is nonlinear here (through G): hold it to what the force
