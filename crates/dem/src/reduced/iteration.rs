@@ -207,9 +207,9 @@ impl ActiveSet {
                 && contracting
                 && chord.as_ref().is_some_and(|c| c.active == active);
             // A secant system is kept for some iterations, as the full level keeps its factor,
-            // while it covers every active element: Anderson then accelerates one fixed map.
-            // Refactored at every iteration, the map changed as the pins' contacts flipped and
-            // the first step of a DC(T) at R = 0.7 mm never converged.
+            // while it covers every active element: Anderson then accelerates one fixed map
+            // rather than one that changes at each iteration. (Alone it did not make the
+            // DC(T)'s first step at R = 0.7 mm converge; the retry in `ReducedLevel` did.)
             let keep_secant = mode == Linearisation::Secant
                 && secant_uses < SECANT_ITERATIONS_PER_FACTOR
                 && chord.as_ref().is_some_and(|c| covers(&c.active, &active));
