@@ -203,7 +203,7 @@ components:
       properties:
         experiment_id: { type: integer }
         scene: { $ref: '#/components/schemas/SceneRef' }
-        set: { type: array, items: { type: string }, description: "Scene overrides, dotted.path=value" }
+        set: { type: array, items: { type: string }, default: [], description: "Scene overrides, dotted.path=value" }
         fit: { type: array, items: { type: string, enum: [strength, fracture_energy, youngs_modulus, softening_shape] }, default: [strength, fracture_energy] }
         solver: { type: string, enum: [lm, nelder-mead], default: lm }
         max_evals: { type: integer, minimum: 1, maximum: 10000, default: 150 }
@@ -213,14 +213,14 @@ components:
         points: { type: integer, minimum: 10, maximum: 2000, default: 100 }
         peak_weight: { type: number, default: 0 }
         gf_weight: { type: number, default: 0 }
-        bounds: { type: object, additionalProperties: { type: object, properties: { initial: { type: number }, lower: { type: number }, upper: { type: number } } } }
+        bounds: { type: object, default: {}, additionalProperties: { type: object, properties: { initial: { type: number }, lower: { type: number }, upper: { type: number } } } }
     SimulationRequest:
       type: object
       required: [scene]
       additionalProperties: false
       properties:
         scene: { $ref: '#/components/schemas/SceneRef' }
-        set: { type: array, items: { type: string } }
+        set: { type: array, items: { type: string }, default: [] }
     Job:
       type: object
       properties:

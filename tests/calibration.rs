@@ -300,6 +300,13 @@ fn gregoire_envelope_calibration_converges_and_bilinear_softening_fits_it_better
         );
     }
     assert!(linear.rms_error_pct_of_peak < 15.0);
+    // The share of the fitted curve inside the published min–max envelope: 47 % linear,
+    // 82 % bilinear when written.
+    let (linear_in, bilinear_in) = (inside(&linear.curve_fit), inside(&bilinear.curve_fit));
+    assert!(
+        bilinear_in >= 75.0 && bilinear_in >= linear_in + 20.0,
+        "inside the envelope: bilinear {bilinear_in:.0} %, linear {linear_in:.0} %"
+    );
     assert!(
         bilinear.rms_error_pct_of_peak < 0.5 * linear.rms_error_pct_of_peak,
         "bilinear softening should fit a concrete curve far better: {:.2} % against {:.2} %",

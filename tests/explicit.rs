@@ -431,7 +431,7 @@ fn servo_controlled_explicit_dct_follows_the_quasi_static_curve_before_the_peak(
         x.time_steps,
         x.dt_s,
         100.0 * worst,
-        100.0 * x.kinetic_to_strain_max_pre_peak,
+        100.0 * x.kinetic_to_strain_max_pre_peak.unwrap_or(f64::NAN),
         100.0 * x.energy_balance_error,
         x.damping_j,
         e.energy.external_work_j
@@ -441,7 +441,7 @@ fn servo_controlled_explicit_dct_follows_the_quasi_static_curve_before_the_peak(
         worst < 0.03,
         "explicit differs by {worst} from quasi-static"
     );
-    assert!(x.kinetic_to_strain_max_pre_peak < 0.01);
+    assert!(x.kinetic_to_strain_max_pre_peak.is_some_and(|k| k < 0.01));
     assert!(x.energy_balance_error < 0.02);
     assert_eq!(e.time_steps, Some(x.time_steps));
 }
@@ -449,6 +449,11 @@ fn servo_controlled_explicit_dct_follows_the_quasi_static_curve_before_the_peak(
 /// One acceptance-size comparison (issue 4): explicit against quasi-static at R = 1.0 mm to a
 /// CMOD past the peak, with the issue's bounds.
 fn acceptance_case(name: &str, region: &str, cmod_mm: f64, rate_um: f64) {
+    explicit_case(name, 1.0, region, cmod_mm, rate_um);
+}
+
+/// [`acceptance_case`] at radius `radius_mm`.
+fn explicit_case(name: &str, radius_mm: f64, region: &str, cmod_mm: f64, rate_um: f64) {
     // The SE(B) reaches only 0.12 mm: finer records than the default 0.002 mm.
     let record_mm = if name.starts_with("seb") {
         0.0005
@@ -456,7 +461,7 @@ fn acceptance_case(name: &str, region: &str, cmod_mm: f64, rate_um: f64) {
         0.002
     };
     let set = [
-        "packing.radius_mm=1.0".to_string(),
+        format!("packing.radius_mm={radius_mm}"),
         format!("fracture_region={region}"),
         format!("loading.max_cmod_mm={cmod_mm}"),
         format!("explicit.cmod_per_step_um={rate_um}"),
@@ -474,7 +479,7 @@ fn acceptance_case(name: &str, region: &str, cmod_mm: f64, rate_um: f64) {
         100.0 * peak,
         100.0 * at_peak,
         100.0 * gf,
-        100.0 * x.kinetic_to_strain_max_pre_peak,
+        100.0 * x.kinetic_to_strain_max_pre_peak.unwrap_or(f64::NAN),
         100.0 * x.energy_balance_error,
         x.time_steps,
         e.wall_s
@@ -486,7 +491,10 @@ fn acceptance_case(name: &str, region: &str, cmod_mm: f64, rate_um: f64) {
     assert!(peak.abs() <= 0.03, "peak {peak}");
     assert!(at_peak.abs() <= 0.05, "CMOD at peak {at_peak}");
     assert!(gf.abs() <= 0.05, "Gf {gf}");
-    assert!(x.kinetic_to_strain_max_pre_peak > 0.0 && x.kinetic_to_strain_max_pre_peak < 0.01);
+    assert!(
+        x.kinetic_to_strain_max_pre_peak
+            .is_some_and(|k| k > 0.0 && k < 0.01)
+    );
     assert!(x.energy_balance_error <= 0.02);
 }
 
@@ -507,8 +515,8 @@ fn regression_a_start_up_dip_ended_the_pre_peak_indicator_before_it_counted() {
         .summary;
     let x = e.explicit.expect("explicit info");
     assert!(
-        x.kinetic_to_strain_max_pre_peak > 0.0,
-        "pre-peak indicator {}",
+        x.kinetic_to_strain_max_pre_peak.is_some_and(|k| k > 0.0),
+        "pre-peak indicator {:?}",
         x.kinetic_to_strain_max_pre_peak
     );
 }
@@ -520,11 +528,19 @@ fn explicit_matches_quasi_static_on_the_dct_ligament_at_r_1_0() {
     acceptance_case("dct_homogeneous.json", "ligament", 0.45, 0.001);
 }
 
+/// The SE(B) in the suite, coarse (R = 1.25 mm, about 20 s): the explicit reference against
+/// the quasi-static full level past the peak (peak +0.9 %, CMOD at peak +0.3 %, Gf to
+/// 0.09 mm +0.7 % when written), with the acceptance bounds.
+#[test]
+fn explicit_matches_quasi_static_on_a_coarse_seb_ligament() {
+    explicit_case("seb_gregoire2013.json", 1.25, "ligament", 0.09, 0.0002);
+}
+
 /// The other acceptance-size cases: the DC(T) with bonds cohesive everywhere, and the SE(B)
 /// example both ways. About 8 minutes on one core together, so they are not in the suite:
 /// `cargo test --release -p fracfit-tests --test explicit -- --ignored --nocapture`.
 #[test]
-#[ignore = "about 8 minutes; run by hand, figures in the issue note"]
+#[ignore = "about 8 minutes; run by hand with --ignored --nocapture, which prints the figures"]
 fn explicit_matches_quasi_static_at_r_1_0_on_dct_everywhere_and_seb_both_regions() {
     acceptance_case("dct_homogeneous.json", "everywhere", 0.45, 0.001);
     acceptance_case("seb_gregoire2013.json", "ligament", 0.12, 0.0002);

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use fracfit_specimen::Scene;
 use fracfit_specimen::microstructure::Phase;
-use fracfit_specimen::microstructure::picture::Picture;
+use fracfit_specimen::post::picture::Picture;
 use fracfit_specimen::simulate::{Simulation, build, simulate};
 use fracfit_tests::{example, example_scene};
 

@@ -105,10 +105,7 @@ fn a_lazy_set_past_its_limit_is_an_error_naming_the_field() {
         ),
         "{err}"
     );
-    assert!(
-        err.to_string().contains("solver.lazy_max_variables"),
-        "{err}"
-    );
+    assert!(err.to_string().contains("lazy_max_variables"), "{err}");
 }
 
 #[test]

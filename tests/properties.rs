@@ -145,13 +145,11 @@ proptest! {
 }
 
 /// Deterministic Fisher–Yates permutation.
-fn shuffle(n: usize, mut seed: u64) -> Vec<usize> {
+fn shuffle(n: usize, seed: u64) -> Vec<usize> {
+    let mut rng = fracfit_specimen::rng::Rng::new(seed);
     let mut v: Vec<usize> = (0..n).collect();
     for i in (1..n).rev() {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        let j = (seed >> 33) as usize % (i + 1);
+        let j = (rng.next_u64() % (i as u64 + 1)) as usize;
         v.swap(i, j);
     }
     v

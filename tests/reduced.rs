@@ -32,8 +32,9 @@ fn reduced_matches_full_on_the_ligament_of_dct_and_seb() {
             reduced.wall_s - reduced.setup_s,
             reduced.setup_s
         );
-        assert!(rms <= 0.1, "{name}: curves differ by {rms} % RMS of peak");
-        assert!(peak <= 0.1, "{name}: peaks differ by {peak} %");
+        // The README's figure (0.001 % RMS of peak) with a small margin.
+        assert!(rms <= 0.001, "{name}: curves differ by {rms} % RMS of peak");
+        assert!(peak <= 0.001, "{name}: peaks differ by {peak} %");
         let gf = (reduced.work_of_fracture_j_m2 / full.work_of_fracture_j_m2 - 1.0).abs();
         assert!(gf <= 1e-3, "{name}: work of fracture differs by {gf}");
     }
@@ -81,8 +82,10 @@ fn everywhere_region_grows_until_no_condensed_bond_is_near_its_strength_and_matc
     );
     assert!(reduced.cohesive_bonds < full.cohesive_bonds);
     let (rms, _) = curve_difference_pct(&full.curve, &reduced.curve);
+    println!("everywhere: RMS {rms:.5} % of peak");
+    // The README's figure: within 0.005 % of the full level (0.0046 % when written).
     assert!(
-        rms <= 1.0,
+        rms <= 0.006,
         "everywhere: curves differ by {rms} % RMS of peak"
     );
 }
@@ -277,7 +280,7 @@ fn a_weak_inclusion_off_the_ligament_makes_the_region_grow_and_the_result_matche
     assert!(r.growth_rounds > 1, "the region did not grow");
     assert_eq!(off_band(&reduced), off_band(&full));
     assert!(r.max_utilisation_outside.is_some_and(|u| u <= 0.8));
-    assert!(rms <= 1.0, "curves differ by {rms} % RMS of peak");
+    assert!(rms <= 0.05, "curves differ by {rms} % RMS of peak");
     // The lazy level starts with no cohesive bond in its set and must find the inclusion too.
     let lazy = run("lazy");
     let (rms, _) = curve_difference_pct(&f.curve, &lazy.summary.curve);

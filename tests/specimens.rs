@@ -202,8 +202,10 @@ fn pins_let_the_arms_rotate() {
         "the pin should roll with the arm, θ = {free_theta:e}"
     );
     assert!(
-        clamped_k > 1.05 * free_k,
-        "a clamping pin must stiffen the specimen"
+        // The README: a glued pin makes the specimen 49 % stiffer.
+        clamped_k > 1.45 * free_k && clamped_k < 1.55 * free_k,
+        "a clamping pin stiffens the specimen by {:.1} %, not about 49 %",
+        100.0 * (clamped_k / free_k - 1.0)
     );
 }
 
@@ -347,4 +349,59 @@ fn regression_reduced_level_skipped_the_last_hinge_bonds() {
         ],
     );
     assert_clean(&sim, "SE(B) reduced");
+}
+
+/// `dem` once named its inputs with made-up scene paths (`material.fracture_energy`,
+/// `material.softening.kink_opening_ratio`, `loading.initial_step`) that are not fields of a
+/// scene. It now names quantities and the scene layer maps them: every mapped path must be a
+/// field a scene file has.
+#[test]
+fn regression_dem_errors_named_scene_fields_that_do_not_exist() {
+    use fracfit_specimen::error::scene_field;
+    let scene = serde_json::to_value(Scene::default()).expect("a scene serialises");
+    let quantities = [
+        "youngs_modulus",
+        "poisson_ratio",
+        "strength",
+        "fracture_energy",
+        "bond_stiffness",
+        "bond_strength",
+        "bond_work_to_failure",
+        "kink_opening_ratio",
+        "kink_force_ratio",
+        "radius",
+        "initial_step",
+        "min_step",
+        "max_step",
+        "tolerance",
+        "max_force_change",
+        "max_curve_error",
+        "max_iterations",
+        "lazy_watch",
+        "lazy_activation",
+        "lazy_max_variables",
+        "max_cmod",
+        "stop_force",
+        "local_damping",
+        "safety",
+        "density_scale",
+        "servo_gain",
+        "cmod_per_step",
+        "record_every",
+    ];
+    for q in quantities {
+        let path = scene_field(q, "material");
+        let found = path.split('.').try_fold(&scene, |node, key| node.get(key));
+        assert!(
+            found.is_some(),
+            "{q} maps to {path}, which a scene does not have"
+        );
+    }
+    // A bond that would snap back (Gf too small for its strength) names the real field.
+    let text = example("dct_homogeneous.json");
+    let tiny = ["material.fracture_energy_j_m2=0.001".to_string()];
+    let err = Scene::parse(&text, &tiny)
+        .and_then(|s| build(&s).map(|_| ()))
+        .expect_err("refused");
+    assert_eq!(err.field_name(), "material.fracture_energy_j_m2", "{err}");
 }

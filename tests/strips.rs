@@ -24,12 +24,14 @@ fn pulled_strips_peak_at_the_strength_and_dissipate_gf_in_both_packings_and_orie
                 run_strip(&scene(arrangement, "linear"), orientation, 20, 24).expect("strip runs");
             println!("{arrangement} {orientation:?}: {r:?}");
             assert!(
-                (r.strength_ratio - 1.0).abs() < 0.05,
+                // The README: within 3.1 %.
+                (r.strength_ratio - 1.0).abs() < 0.031,
                 "{arrangement} {orientation:?}: peak/σt = {:.4}",
                 r.strength_ratio
             );
             assert!(
-                (r.energy_ratio - 1.0).abs() < 0.05,
+                // The README: within 0.8 %.
+                (r.energy_ratio - 1.0).abs() < 0.008,
                 "{arrangement} {orientation:?}: dissipated/Gf = {:.4}",
                 r.energy_ratio
             );

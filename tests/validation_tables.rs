@@ -88,13 +88,18 @@ fn table5_rows_follow_the_formulas_and_flag_the_seeds_inconsistent_rows() {
         let inconsistent = r.case >= 2 && r.phase != "aggregate";
         assert_eq!(r.matches_seed, !inconsistent, "{r:?}");
     }
-    // The DESIGN's figure: eq. (5) gives 0.457 GN/m for the case-2 mastic where T5 has 0.52.
+    // Eq. (5) gives 0.457 GN/m for the case-2 mastic where T5 has 0.52.
     let mastic2 = rows
         .iter()
         .find(|r| r.case == 2 && r.phase == "mastic")
         .expect("row");
     assert!((mastic2.kn_n_per_m / 1e9 - 0.457).abs() < 0.001);
-    assert!((mastic2.seed_kn_n_per_m / 1e9 - 0.52).abs() < 1e-9);
+    // The row is flagged as the seed's inconsistency: eq. (5) and T5 differ by 12 %.
+    assert!(!mastic2.matches_seed, "{mastic2:?}");
+    assert!(
+        relative_error(mastic2.kn_n_per_m, mastic2.seed_kn_n_per_m) > 0.1,
+        "{mastic2:?}"
+    );
 }
 
 /// The vertical cantilever first tied ux of tip particles at two heights, which fixed the tip's

@@ -7,7 +7,9 @@
 //! together; [`twin`] makes synthetic "measured" curves for the regression tests.
 
 pub mod calibrate;
+pub mod config;
 pub mod curve;
+pub mod defaults;
 pub mod forward;
 pub mod halton;
 pub mod lm;

@@ -27,7 +27,7 @@ pub struct ResidualOptions {
 impl Default for ResidualOptions {
     fn default() -> Self {
         Self {
-            points: 100,
+            points: crate::defaults::POINTS,
             shares: [0.35, 0.35, 0.30],
             peak_weight: 0.0,
             gf_weight: 0.0,

@@ -60,6 +60,28 @@ fn gregoire() -> String {
     std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{path}: {e}"))
 }
 
+/// The envelope file's rows (CMOD mm, load_min N, load_max N), read here with the `csv`
+/// crate independently of the reader under test.
+fn gregoire_rows() -> Vec<(f64, f64, f64)> {
+    let text = gregoire();
+    let mut reader = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_reader(text.as_bytes());
+    reader
+        .records()
+        .map(|r| {
+            let r = r.expect("a row");
+            let v = |i: usize| r[i].parse::<f64>().expect("a number");
+            (v(0), v(1), v(2))
+        })
+        .collect()
+}
+
+/// The largest of `f` over the file's rows.
+fn gregoire_max(f: impl Fn(&(f64, f64, f64)) -> f64) -> f64 {
+    gregoire_rows().iter().map(f).fold(f64::MIN, f64::max)
+}
+
 fn cases() -> Vec<Case> {
     let plain = file("", "CMOD (mm),Force (kN)", 60, comma);
     let default = ReadOptions::default;
@@ -148,7 +170,7 @@ fn cases() -> Vec<Case> {
             name: "Grégoire envelope: mean of load_min and load_max",
             text: gregoire(),
             options: default(),
-            expect: Expect::Loads(998.9, |c| {
+            expect: Expect::Loads(gregoire_max(|r| 0.5 * (r.1 + r.2)), |c| {
                 c.source.force_columns == ["load_min", "load_max"] && c.source.reordered
             }),
         },
@@ -159,7 +181,32 @@ fn cases() -> Vec<Case> {
                 column: ColumnChoice::Named("load_max".into()),
                 ..default()
             },
-            expect: Expect::Loads(1111.0, |c| c.source.force_columns == ["load_max"]),
+            expect: Expect::Loads(gregoire_max(|r| r.2), |c| {
+                c.source.force_columns == ["load_max"]
+            }),
+        },
+        Case {
+            name: "regression_a_load_line_displacement_column_was_read_as_the_force",
+            text: file(
+                "",
+                "Time (s),Load line displacement (mm),CMOD (mm),Load (kN)",
+                60,
+                |c, f| format!("{:.3},{:.5},{c:.5},{f:.5}", 10.0 * c, 0.8 * c),
+            ),
+            options: default(),
+            expect: Expect::Loads(3500.0, |c| {
+                c.source.force_columns == ["Load (kN)"] && c.source.cmod_column == "CMOD (mm)"
+            }),
+        },
+        Case {
+            name: "quoted fields, semicolons and a decimal comma",
+            text: file("", "\"CMOD (mm)\";\"Force (kN)\"", 60, |c, f| {
+                format!("\"{c:.5}\";\"{f:.5}\"").replace('.', ",")
+            }),
+            options: default(),
+            expect: Expect::Loads(3500.0, |c| {
+                c.source.decimal_comma && c.source.delimiter.as_deref() == Some(";")
+            }),
         },
         Case {
             name: "JSON in N",
@@ -335,20 +382,51 @@ fn gregoire_mean_is_the_mean_of_the_envelope_columns() {
     let hi = read(ColumnChoice::Named("load_max".into()));
     let (m, l, h) = (mean.summary(), lo.summary(), hi.summary());
     assert!(l.peak_force_n < m.peak_force_n && m.peak_force_n < h.peak_force_n);
-    // The README: peak 0.93–1.11 kN at about 0.02 mm, CMOD to 0.203 mm.
+    // Peaks against the file's own largest values (rows repeating a CMOD are averaged by the
+    // reader, so allow 0.5 %).
+    let near = |got: f64, want: f64| (got - want).abs() <= 0.005 * want;
+    let (want_lo, want_hi) = (gregoire_max(|r| r.1), gregoire_max(|r| r.2));
     assert!(
-        (930.0..=940.0).contains(&l.peak_force_n),
-        "{}",
+        near(l.peak_force_n, want_lo),
+        "{} vs {want_lo}",
         l.peak_force_n
     );
     assert!(
-        (1105.0..=1115.0).contains(&h.peak_force_n),
-        "{}",
+        near(h.peak_force_n, want_hi),
+        "{} vs {want_hi}",
         h.peak_force_n
     );
-    assert!((0.015..0.025).contains(&m.cmod_at_peak_mm));
+    // Every point of the mean curve is the mean of the two columns over the rows at its CMOD
+    // (the reader shifted CMOD by `cmod_shift_mm` for the seating load).
+    let rows = gregoire_rows();
+    let shift = mean.source.cmod_shift_mm;
+    let mut checked = 0;
+    for (&c, &f) in mean.cmod_mm.iter().zip(&mean.force_n) {
+        let raw = c - shift;
+        let at: Vec<f64> = rows
+            .iter()
+            .filter(|r| (r.0 - raw).abs() <= 1e-12)
+            .map(|r| 0.5 * (r.1 + r.2))
+            .collect();
+        if at.is_empty() {
+            // Only the origin the seating correction prepends has no row.
+            assert!(c == 0.0 && f == 0.0, "no row at CMOD {raw} mm");
+            continue;
+        }
+        let want = at.iter().sum::<f64>() / at.len() as f64;
+        assert!(
+            (f - want).abs() <= 1e-9 * want.abs().max(1.0),
+            "{f} vs {want} at {raw}"
+        );
+        checked += 1;
+    }
     assert!(
-        (m.final_cmod_mm - 0.203).abs() < 0.005,
+        checked + 1 >= mean.cmod_mm.len() && checked > 5000,
+        "{checked}"
+    );
+    let last = rows.iter().map(|r| r.0).fold(f64::MIN, f64::max);
+    assert!(
+        (m.final_cmod_mm - (last + shift)).abs() < 1e-12,
         "{}",
         m.final_cmod_mm
     );

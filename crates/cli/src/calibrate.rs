@@ -6,6 +6,7 @@ use std::sync::Arc;
 
 use anyhow::Context;
 use clap::Args;
+use fracfit_calib::defaults;
 use fracfit_calib::{
     Calibration, ColumnChoice, FitOptions, ForceUnit, MeasuredCurve, Param, Progress, ProgressSink,
     ReadOptions, SceneForward, Space, calibrate,
@@ -27,22 +28,22 @@ pub struct CalibrateArgs {
     #[arg(long = "set", value_name = "DOTTED.PATH=VALUE")]
     pub set: Vec<String>,
     /// Parameters to fit: strength, fracture_energy, youngs_modulus, softening_shape.
-    #[arg(long, default_value = "strength,fracture_energy")]
+    #[arg(long, default_value = defaults::FIT)]
     pub fit: String,
     /// `nelder-mead` or `lm` (Levenberg–Marquardt).
-    #[arg(long, default_value = "lm")]
+    #[arg(long, default_value = defaults::SOLVER)]
     pub solver: String,
     /// Most forward runs.
-    #[arg(long, default_value_t = 150)]
+    #[arg(long, default_value_t = defaults::MAX_EVALUATIONS)]
     pub max_evals: usize,
     /// Wall-time budget (s).
     #[arg(long)]
     pub time_budget_s: Option<f64>,
     /// Starts (the initial guess, then a Halton design).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = defaults::STARTS)]
     pub starts: usize,
     /// Seed of the start design.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = defaults::SEED)]
     pub seed: u64,
     /// Force column when the file has several: a name, or `mean` (default: the only one, or
     /// the mean of a min/max pair).
@@ -52,7 +53,7 @@ pub struct CalibrateArgs {
     #[arg(long)]
     pub force_unit: Option<String>,
     /// Compared curve points.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = defaults::POINTS)]
     pub points: usize,
     /// Weight of an extra peak-force residual (0: none).
     #[arg(long, default_value_t = 0.0)]

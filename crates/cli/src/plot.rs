@@ -30,8 +30,25 @@ fn tick_step(range: f64) -> f64 {
     nice * mag
 }
 
+/// Text as XML character data: a scene or file name may hold `&`, `<` or quotes.
+fn escape(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&apos;"),
+            _ => out.push(c),
+        }
+    }
+    out
+}
+
 /// Renders the series as an SVG document.
 pub fn svg(title: &str, x_label: &str, series: &[Series<'_>]) -> String {
+    let (title, x_label) = (escape(title), escape(x_label));
     let (w, h, left, right, top, bottom) = (720.0, 440.0, 70.0, 20.0, 40.0, 55.0);
     let pts = series.iter().flat_map(|s| s.points.iter());
     let x_max = pts.clone().map(|p| p[0]).fold(0.0, f64::max).max(1e-9);
@@ -102,7 +119,7 @@ pub fn svg(title: &str, x_label: &str, series: &[Series<'_>]) -> String {
             x1 = w - right - 165.0,
             xt = w - right - 160.0,
             yt = ly + 4.0,
-            n = s.name
+            n = escape(s.name)
         );
     }
     out.push_str("</svg>\n");
@@ -121,17 +138,43 @@ mod tests {
     #[test]
     fn plot_has_both_series_and_labelled_axes() {
         let a = [[0.0, 0.0], [0.1, 2000.0], [0.5, 500.0]];
+        let b = [[0.0, 0.0], [0.12, 1900.0], [0.5, 450.0]];
         let text = svg(
             "t",
             "CMOD (mm)",
+            &[
+                Series {
+                    name: "measured",
+                    points: &a,
+                    colour: "#000",
+                },
+                Series {
+                    name: "simulated",
+                    points: &b,
+                    colour: "#c00",
+                },
+            ],
+        );
+        assert!(text.starts_with("<svg"));
+        assert_eq!(text.matches("<polyline").count(), 2);
+        assert!(text.contains(">measured</text>") && text.contains(">simulated</text>"));
+        assert!(text.contains("CMOD (mm)") && text.contains("force (kN)"));
+    }
+
+    #[test]
+    fn regression_titles_and_names_were_written_into_the_svg_unescaped() {
+        let a = [[0.0, 0.0], [0.1, 2000.0], [0.5, 500.0]];
+        let text = svg(
+            "mix <A> & \"B\"",
+            "CMOD (mm)",
             &[Series {
-                name: "simulated",
+                name: "lab's <file>.csv",
                 points: &a,
                 colour: "#c00",
             }],
         );
-        assert!(text.starts_with("<svg"));
-        assert_eq!(text.matches("<polyline").count(), 1);
-        assert!(text.contains("CMOD (mm)") && text.contains("force (kN)"));
+        assert!(text.contains("mix &lt;A&gt; &amp; &quot;B&quot;"), "{text}");
+        assert!(text.contains("lab&apos;s &lt;file&gt;.csv"), "{text}");
+        assert!(!text.contains("<A>") && !text.contains("<file>"));
     }
 }

@@ -105,11 +105,9 @@ pub fn run(args: &ServeArgs) -> anyhow::Result<()> {
 /// Creates an API token, stores its hash and prints it once.
 pub fn add_token(args: &TokenArgs) -> anyhow::Result<()> {
     let mut bytes = [0u8; 24];
-    use std::io::Read;
-    std::fs::File::open("/dev/urandom")
-        .and_then(|mut f| f.read_exact(&mut bytes))
-        .context("cannot read /dev/urandom for a token")?;
-    let token: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
+    getrandom::fill(&mut bytes)
+        .map_err(|e| anyhow::anyhow!("no random bytes from the system for a token: {e}"))?;
+    let token = hex::encode(bytes);
     runtime()?.block_on(async {
         let store = fracfit_store::Store::open(&args.db.db).await?;
         store.add_token(&args.name, &token).await

@@ -8,7 +8,7 @@ use anyhow::Context;
 use clap::Args;
 use fracfit_dem::quasi_static::Progress;
 use fracfit_specimen::Scene;
-use fracfit_specimen::microstructure::picture::Picture;
+use fracfit_specimen::post::picture::Picture;
 use fracfit_specimen::simulate::{Simulation, Summary, simulate};
 
 use crate::plot::{Series, svg};
@@ -324,9 +324,9 @@ fn print_table(s: &Summary) {
             (
                 "kinetic / strain, max (pre-peak)",
                 format!(
-                    "{:.4} % ({:.4} %)",
-                    100.0 * x.kinetic_to_strain_max,
-                    100.0 * x.kinetic_to_strain_max_pre_peak
+                    "{} ({})",
+                    percent_or_dash(x.kinetic_to_strain_max),
+                    percent_or_dash(x.kinetic_to_strain_max_pre_peak)
                 ),
             ),
             ("damping work at the end", format!("{:.4} J", x.damping_j)),
@@ -335,4 +335,12 @@ fn print_table(s: &Summary) {
             println!("{k:<34} {v}");
         }
     }
+}
+
+/// A ratio as a percentage, or "not measured (run too short)".
+fn percent_or_dash(ratio: Option<f64>) -> String {
+    ratio.map_or_else(
+        || "not measured (run too short)".to_string(),
+        |r| format!("{:.4} %", 100.0 * r),
+    )
 }

@@ -81,7 +81,11 @@ fn validate_table_prints_all_five_tables() {
 fn help_explains_units() {
     let out = fracfit(&["--help"]);
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.contains("SI"), "{text}");
+    // The top-level help states the convention and the suffixes that break it.
+    assert!(text.contains("Units are SI"), "{text}");
+    for suffix in ["`_mm`", "`_gpa`", "`_mpa`", "`_kn`"] {
+        assert!(text.contains(suffix), "{suffix} not explained: {text}");
+    }
     let out = fracfit(&["validate", "--help"]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("units") && text.contains("GPa"), "{text}");
@@ -226,9 +230,11 @@ fn simulate_heterogeneous_writes_the_crack_events_and_pictures_at_the_end_and_at
     let _ = std::fs::remove_dir_all(dir);
 }
 
-#[test]
-fn simulate_explicit_adds_time_steps_dt_and_the_kinetic_to_strain_ratio() {
+/// The explicit run of the DC(T) at `max_cmod_mm`, recording every `record_every_mm`.
+fn explicit_json(max_cmod_mm: &str, record_every_mm: &str) -> serde_json::Value {
     let scene = example("dct_homogeneous.json");
+    let cmod = format!("loading.max_cmod_mm={max_cmod_mm}");
+    let record = format!("explicit.record_every_mm={record_every_mm}");
     let out = fracfit(&[
         "simulate",
         &scene,
@@ -237,7 +243,9 @@ fn simulate_explicit_adds_time_steps_dt_and_the_kinetic_to_strain_ratio() {
         "--set",
         "packing.radius_mm=1.5",
         "--set",
-        "loading.max_cmod_mm=0.015",
+        &cmod,
+        "--set",
+        &record,
         "--json",
         "--quiet",
     ]);
@@ -246,7 +254,12 @@ fn simulate_explicit_adds_time_steps_dt_and_the_kinetic_to_strain_ratio() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    serde_json::from_slice(&out.stdout).expect("JSON")
+}
+
+#[test]
+fn simulate_explicit_adds_time_steps_dt_and_the_kinetic_to_strain_ratio() {
+    let v = explicit_json("0.015", "0.001");
     assert_eq!(v["solver"], "explicit");
     assert!(
         v["time_steps"].as_u64().is_some_and(|n| n > 1000),
@@ -254,12 +267,28 @@ fn simulate_explicit_adds_time_steps_dt_and_the_kinetic_to_strain_ratio() {
         v["time_steps"]
     );
     assert!(v["dt_s"].as_f64().is_some_and(|t| t > 0.0 && t < 1e-5));
+    // Quasi-static: kinetic energy a small fraction of the strain energy (0.2 % when written),
+    // but not zero (the pins do move).
     assert!(
         v["kinetic_to_strain_max"]
             .as_f64()
-            .is_some_and(|k| k >= 0.0)
+            .is_some_and(|k| k > 0.0 && k < 0.01),
+        "{}",
+        v["kinetic_to_strain_max"]
     );
     assert!(v["peak_force_n"].as_f64().is_some_and(|f| f > 100.0));
+}
+
+/// A run shorter than the indicator's start (ten record intervals of CMOD) reported a
+/// kinetic-to-strain ratio of exactly 0, which read as a perfectly quasi-static run.
+#[test]
+fn regression_a_run_too_short_to_measure_reported_a_kinetic_ratio_of_zero() {
+    let v = explicit_json("0.015", "0.002");
+    assert!(
+        v["kinetic_to_strain_max"].is_null(),
+        "{}",
+        v["kinetic_to_strain_max"]
+    );
 }
 
 #[test]

@@ -2,8 +2,7 @@
 //! over SSE matches `fracfit calibrate`; jobs in flight survive `kill -9` and a restart, with
 //! the history intact; SIGTERM puts a running job back in the queue.
 
-use std::io::{Read, Write};
-use std::net::{TcpListener, TcpStream};
+use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -79,7 +78,8 @@ fn start(db: &Path, port: u16) -> Server {
     server
 }
 
-/// A minimal HTTP/1.1 client: status and JSON body.
+/// One request with `ureq`: status and JSON body (null when the body is not JSON). A 4xx or
+/// 5xx is a status to check, not an error; an error is only a failed connection.
 fn http(
     port: u16,
     method: &str,
@@ -87,18 +87,13 @@ fn http(
     token: &str,
     content_type: &str,
     body: &str,
-) -> std::io::Result<(u16, Value)> {
-    let text = http_text(port, method, path, token, content_type, body)?;
-    let status = text
-        .split_whitespace()
-        .nth(1)
-        .and_then(|c| c.parse().ok())
-        .unwrap_or(0);
-    let body = text.split("\r\n\r\n").nth(1).unwrap_or("");
-    Ok((status, serde_json::from_str(body).unwrap_or(Value::Null)))
+) -> Result<(u16, Value), ureq::Error> {
+    let (status, _, text) = http_text(port, method, path, token, content_type, body)?;
+    Ok((status, serde_json::from_str(&text).unwrap_or(Value::Null)))
 }
 
-/// The whole response as text (for the event stream, read until the server closes it).
+/// Status, content type and the whole body as text (for the event stream, read until the
+/// server closes it).
 fn http_text(
     port: u16,
     method: &str,
@@ -106,18 +101,32 @@ fn http_text(
     token: &str,
     content_type: &str,
     body: &str,
-) -> std::io::Result<String> {
-    let mut s = TcpStream::connect(("127.0.0.1", port))?;
-    s.set_read_timeout(Some(Duration::from_secs(120)))?;
-    write!(
-        s,
-        "{method} {path} HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\nAuthorization: Bearer {token}\r\n\
-         Content-Type: {content_type}\r\nContent-Length: {}\r\n\r\n{body}",
-        body.len()
-    )?;
-    let mut text = String::new();
-    s.read_to_string(&mut text)?;
-    Ok(text)
+) -> Result<(u16, String, String), ureq::Error> {
+    let agent: ureq::Agent = ureq::Agent::config_builder()
+        .http_status_as_error(false)
+        .timeout_global(Some(Duration::from_secs(120)))
+        .build()
+        .into();
+    let url = format!("http://127.0.0.1:{port}{path}");
+    let auth = format!("Bearer {token}");
+    let mut response = match method {
+        "GET" => agent.get(&url).header("Authorization", &auth).call()?,
+        "DELETE" => agent.delete(&url).header("Authorization", &auth).call()?,
+        _ => agent
+            .post(&url)
+            .header("Authorization", &auth)
+            .header("Content-Type", content_type)
+            .send(body)?,
+    };
+    let status = response.status().as_u16();
+    let kind = response
+        .headers()
+        .get("content-type")
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or("")
+        .to_string();
+    let text = response.body_mut().read_to_string()?;
+    Ok((status, kind, text))
 }
 
 fn job(port: u16, id: i64) -> Value {
@@ -209,7 +218,7 @@ fn an_end_to_end_calibration_over_sse_matches_fracfit_calibrate() {
     let request = serde_json::json!({"scene": "dct_homogeneous", "set": ["packing.radius_mm=1.5"]});
     let id = submit(port, &token, &request);
     // Follow the event stream until the server closes it after the final event.
-    let stream = http_text(
+    let (status, kind, stream) = http_text(
         port,
         "GET",
         &format!("/v1/calibrations/{id}/events"),
@@ -218,7 +227,8 @@ fn an_end_to_end_calibration_over_sse_matches_fracfit_calibrate() {
         "",
     )
     .expect("SSE");
-    assert!(stream.contains("text/event-stream"), "{stream}");
+    assert_eq!(status, 200, "{stream}");
+    assert!(kind.starts_with("text/event-stream"), "{kind}");
     let progress = stream.matches("event: progress").count();
     assert!(progress >= 2, "{stream}");
     let end = stream.split("event: end").nth(1).expect("an end event");

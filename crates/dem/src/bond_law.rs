@@ -16,7 +16,7 @@
 //! elastic with k whatever the damage: a failed bond becomes a contact.
 //!
 //! Which W a bond needs so that a crack dissipates Gf per unit area depends on the packing and
-//! the crack direction; that rule belongs with the specimen (see DESIGN §1).
+//! the crack direction; that rule belongs with the specimen (`fracfit_specimen::fracture`).
 
 use serde::{Deserialize, Serialize};
 
@@ -88,14 +88,14 @@ pub struct CohesiveParameters {
 impl CohesiveLaw {
     /// Builds the law; W must exceed the elastic energy ½S²/k, or the bond would snap back.
     pub fn new(p: CohesiveParameters) -> Result<Self, DemError> {
-        let k = require_positive("bond.stiffness", p.stiffness_n_per_m)?;
-        let s = require_positive("bond.strength", p.strength_n)?;
-        let w = require_positive("bond.work_to_failure", p.work_to_failure_j)?;
+        let k = require_positive("bond_stiffness", p.stiffness_n_per_m)?;
+        let s = require_positive("bond_strength", p.strength_n)?;
+        let w = require_positive("bond_work_to_failure", p.work_to_failure_j)?;
         let d0 = s / k;
         let ws = w - 0.5 * s * d0;
         if ws <= 0.0 {
             return Err(DemError::invalid(
-                "material.fracture_energy",
+                "fracture_energy",
                 format!(
                     "the work to failure per bond, {w:.3e} J, does not exceed the elastic energy \
                      at the strength, {:.3e} J: the bond would snap back; raise the fracture \
@@ -113,10 +113,7 @@ impl CohesiveLaw {
                 kink_opening_ratio: rw,
                 kink_force_ratio: rs,
             } => {
-                for (field, v) in [
-                    ("material.softening.kink_opening_ratio", rw),
-                    ("material.softening.kink_force_ratio", rs),
-                ] {
+                for (field, v) in [("kink_opening_ratio", rw), ("kink_force_ratio", rs)] {
                     if !(v > 0.0 && v < 1.0) {
                         return Err(DemError::invalid(
                             field,
@@ -363,10 +360,7 @@ mod tests {
             softening: Softening::Linear,
         })
         .unwrap_err();
-        assert!(
-            err.to_string().contains("material.fracture_energy"),
-            "{err}"
-        );
+        assert!(err.to_string().contains("fracture_energy"), "{err}");
         let bad = CohesiveParameters {
             stiffness_n_per_m: 1.0e9,
             strength_n: 100.0,

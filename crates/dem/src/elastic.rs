@@ -63,13 +63,12 @@ pub struct SpringStiffness {
 const NU_LIMIT_TOLERANCE: f64 = 1e-9;
 
 impl ElasticProperties {
-    /// Validates E > 0 and 0 ≤ ν ≤ the packing's limit for `plane`.
-    ///
-    /// `prefix` names the inputs in errors, e.g. `material` gives `material.poisson_ratio`.
-    pub fn validate(&self, plane: Plane, prefix: &str) -> Result<(), DemError> {
-        require_positive(&join(prefix, "youngs_modulus"), self.youngs_modulus_pa)?;
-        let nu_field = join(prefix, "poisson_ratio");
-        require_non_negative(&nu_field, self.poisson_ratio)?;
+    /// Validates E > 0 and 0 ≤ ν ≤ the packing's limit for `plane`. Errors name the
+    /// quantities (`youngs_modulus`, `poisson_ratio`); the caller knows whose they are.
+    pub fn validate(&self, plane: Plane) -> Result<(), DemError> {
+        require_positive("youngs_modulus", self.youngs_modulus_pa)?;
+        let nu_field = "poisson_ratio";
+        require_non_negative(nu_field, self.poisson_ratio)?;
         let limit = plane.max_poisson_ratio();
         if self.poisson_ratio > limit + NU_LIMIT_TOLERANCE {
             return Err(DemError::invalid(
@@ -87,7 +86,7 @@ impl ElasticProperties {
 
     /// Spring constants per unit thickness (Pa), eqs. (5)–(8).
     pub fn springs_per_thickness(&self, plane: Plane) -> Result<SpringStiffness, DemError> {
-        self.validate(plane, "material")?;
+        self.validate(plane)?;
         let e = self.youngs_modulus_pa;
         let nu = self.poisson_ratio.min(plane.max_poisson_ratio());
         let (kn, ks) = match plane {
@@ -175,14 +174,6 @@ pub fn bond_strength_n(strength_pa: f64, radius_m: f64, thickness_m: f64) -> Res
     Ok(strength_pa * 2.0 * radius_m * thickness_m / SQRT_3)
 }
 
-fn join(prefix: &str, name: &str) -> String {
-    if prefix.is_empty() {
-        name.to_string()
-    } else {
-        format!("{prefix}.{name}")
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -226,7 +217,7 @@ mod tests {
         };
         let err = p.springs(Plane::Strain, 0.05).unwrap_err();
         let msg = err.to_string();
-        assert!(msg.contains("material.poisson_ratio"), "{msg}");
+        assert!(msg.contains("poisson_ratio"), "{msg}");
         assert!(msg.contains("0.2500"), "{msg}");
         // The same ν is valid in plane stress.
         assert!(p.springs(Plane::Stress, 0.05).is_ok());
@@ -235,11 +226,11 @@ mod tests {
     #[test]
     fn invalid_inputs_each_name_their_field() {
         let cases: [(f64, f64, f64, &str); 6] = [
-            (-1.0, 0.1, 0.05, "material.youngs_modulus"),
-            (0.0, 0.1, 0.05, "material.youngs_modulus"),
-            (f64::NAN, 0.1, 0.05, "material.youngs_modulus"),
-            (1e9, -0.1, 0.05, "material.poisson_ratio"),
-            (1e9, f64::NAN, 0.05, "material.poisson_ratio"),
+            (-1.0, 0.1, 0.05, "youngs_modulus"),
+            (0.0, 0.1, 0.05, "youngs_modulus"),
+            (f64::NAN, 0.1, 0.05, "youngs_modulus"),
+            (1e9, -0.1, 0.05, "poisson_ratio"),
+            (1e9, f64::NAN, 0.05, "poisson_ratio"),
             (1e9, 0.1, 0.0, "thickness"),
         ];
         for (e, nu, t, field) in cases {

@@ -49,7 +49,7 @@ pub enum DemError {
     /// The lazy reduced level needed more iterated variables than it may hold.
     #[error(
         "the lazy reduced level needs {variables} iterated variables, more than its limit of \
-         {limit} (solver.lazy_max_variables): too much of the specimen softens at once"
+         {limit} (lazy_max_variables): too much of the specimen softens at once"
     )]
     ActiveSetLimit {
         /// Variables it needed (two per element).

@@ -23,6 +23,7 @@
 //! - [`reduced`]: the same problem condensed onto its nonlinear elements: all of them, or
 //!   (lazily) only those that load, for a crack path not known in advance.
 
+pub mod anderson;
 pub mod bond_law;
 pub mod cohesive;
 pub mod constraints;
@@ -38,6 +39,7 @@ pub mod linear;
 pub mod model;
 pub mod quasi_static;
 pub mod reduced;
+pub mod rng;
 
 pub use constraints::{Constraints, Dof};
 pub use elastic::{ElasticProperties, Plane, SpringStiffness};

@@ -191,7 +191,7 @@ impl Service {
         Ok(Self {
             state: AppState {
                 store,
-                pool,
+                workers: pool,
                 limits,
             },
             workers: handles,
@@ -201,7 +201,7 @@ impl Service {
     /// Stops the workers: running jobs stop at their next evaluation and go back to the
     /// queue; waits for the threads.
     pub async fn stop(self) {
-        self.state.pool.stop_all();
+        self.state.workers.stop_all();
         let workers = self.workers;
         let _ = tokio::task::spawn_blocking(move || {
             for w in workers {

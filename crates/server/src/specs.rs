@@ -3,6 +3,7 @@
 
 use std::collections::BTreeMap;
 
+use fracfit_calib::defaults;
 use fracfit_calib::{FitOptions, Param, ParamOverride, SolverConfig, Space};
 use fracfit_specimen::Scene;
 use serde::{Deserialize, Serialize};
@@ -128,7 +129,7 @@ pub struct CalibrationRequest {
     #[serde(default = "default_starts")]
     pub starts: usize,
     /// Seed of the start design.
-    #[serde(default)]
+    #[serde(default = "default_seed")]
     pub seed: u64,
     /// Wall-time budget (s).
     #[serde(default)]
@@ -147,20 +148,24 @@ pub struct CalibrationRequest {
     pub bounds: BTreeMap<String, ParamOverride>,
 }
 
+// The defaults are the library's (`fracfit_calib::defaults`), one definition.
 fn default_fit() -> Vec<String> {
-    vec!["strength".into(), "fracture_energy".into()]
+    defaults::FIT.split(',').map(str::to_string).collect()
 }
 fn default_solver() -> String {
-    "lm".into()
+    defaults::SOLVER.into()
 }
 fn default_max_evals() -> usize {
-    150
+    defaults::MAX_EVALUATIONS
 }
 fn default_starts() -> usize {
-    1
+    defaults::STARTS
+}
+fn default_seed() -> u64 {
+    defaults::SEED
 }
 fn default_points() -> usize {
-    100
+    defaults::POINTS
 }
 
 /// What a validated calibration request turns into.

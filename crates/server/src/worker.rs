@@ -11,7 +11,7 @@ use fracfit_calib::{
     Calibrator, Control, MeasuredCurve, Progress, ProgressSink, SceneForward, Stop,
 };
 use fracfit_specimen::simulate::{StepProgress, simulate};
-use fracfit_store::{Finish, Job, JobKind, ProgressEvent, Store};
+use fracfit_store::{Job, JobKind, JobOutcome, ProgressEvent, Store};
 use tokio::runtime::Handle;
 
 use crate::specs::{CalibrationRequest, SimulationRequest};
@@ -156,8 +156,8 @@ fn run(store: &Store, pool: &Pool, handle: &Handle, job: &Job) {
         .block_on(store.cancel_requested(job.id))
         .unwrap_or(false);
     let end = match &outcome {
-        Outcome::Done(r) => Finish::Succeeded(r),
-        Outcome::Failed(e) => Finish::Failed(e),
+        Outcome::Done(r) => JobOutcome::Succeeded(r),
+        Outcome::Failed(e) => JobOutcome::Failed(e),
         Outcome::Stopped(_) if pool.shutdown.load(Ordering::Relaxed) && !user_cancel => {
             tracing::info!("re-queued at shutdown");
             if let Err(e) = handle.block_on(store.requeue(job.id)) {
@@ -165,7 +165,7 @@ fn run(store: &Store, pool: &Pool, handle: &Handle, job: &Job) {
             }
             return;
         }
-        Outcome::Stopped(r) => Finish::Cancelled(r.as_ref()),
+        Outcome::Stopped(r) => JobOutcome::Cancelled(r.as_ref()),
     };
     if let Err(e) = handle.block_on(store.finish(job.id, end)) {
         tracing::error!(error = %e, "storing the outcome failed");
@@ -207,7 +207,12 @@ fn calibration(store: &Store, handle: &Handle, job: &Job, cancel: &Arc<AtomicBoo
             iteration: Some(p.iteration as i64),
             evaluations: Some(p.evaluations as i64),
             best_cost: p.best_cost.is_finite().then_some(p.best_cost),
-            payload: serde_json::to_value(p).unwrap_or_default(),
+            payload: match serde_json::to_value(p) {
+                Ok(v) => v,
+                Err(e) => {
+                    serde_json::json!({ "error": format!("progress does not serialise: {e}") })
+                }
+            },
         };
         match handle2.block_on(store2.progress(id, &event)) {
             Ok(true) => flag.store(true, Ordering::Relaxed),
@@ -223,12 +228,15 @@ fn calibration(store: &Store, handle: &Handle, job: &Job, cancel: &Arc<AtomicBoo
     };
     match calibrator.run(&control, sink) {
         Ok(result) => {
-            let mut value = serde_json::to_value(&result).unwrap_or_default();
+            let mut value = match to_json("the calibration", &result) {
+                Ok(v) => v,
+                Err(why) => return Outcome::Failed(why),
+            };
             if let (Some(obj), Some(info)) = (value.as_object_mut(), forward.last_run()) {
-                obj.insert(
-                    "scene_summary".into(),
-                    serde_json::to_value(info).unwrap_or_default(),
-                );
+                match to_json("the scene summary", &info) {
+                    Ok(v) => obj.insert("scene_summary".into(), v),
+                    Err(why) => return Outcome::Failed(why),
+                };
             }
             if result.termination == Stop::Cancelled.to_string() {
                 Outcome::Stopped(Some(value))
@@ -273,9 +281,17 @@ fn simulation(store: &Store, handle: &Handle, job: &Job) -> Outcome {
         }
     };
     match simulate(&scene, &mut progress) {
-        Ok(sim) => Outcome::Done(serde_json::to_value(&sim.summary).unwrap_or_default()),
+        Ok(sim) => match to_json("the summary", &sim.summary) {
+            Ok(v) => Outcome::Done(v),
+            Err(why) => Outcome::Failed(why),
+        },
         Err(e) => Outcome::Failed(e.to_string()),
     }
+}
+
+/// A result as JSON, or why it cannot be: a job never succeeds with a null result.
+fn to_json<T: serde::Serialize>(what: &str, value: &T) -> Result<serde_json::Value, String> {
+    serde_json::to_value(value).map_err(|e| format!("{what} does not serialise: {e}"))
 }
 
 #[cfg(test)]
@@ -287,20 +303,13 @@ mod tests {
     /// service differed from `fracfit calibrate` on the same file in the last digits.
     #[test]
     fn regression_stored_curves_came_back_an_ulp_off_through_json() {
-        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
-        let values: Vec<f64> = (0..20_000)
-            .map(|_| {
-                x = x
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                // Readings like a lab file's: CMOD in mm and force in kN, 17 digits.
-                (x >> 11) as f64 / (1u64 << 53) as f64 * 5.0
-            })
-            .collect();
+        let mut rng = fracfit_specimen::rng::Rng::new(0x9E37_79B9_7F4A_7C15);
+        // Readings like a lab file's: CMOD in mm and force in kN, 17 digits.
+        let values: Vec<f64> = (0..20_000).map(|_| 5.0 * rng.uniform()).collect();
         let text = serde_json::to_value(&values)
             .map(|v| v.to_string())
-            .unwrap_or_default();
-        let back: Vec<f64> = serde_json::from_str(&text).unwrap_or_default();
+            .expect("numbers serialise");
+        let back: Vec<f64> = serde_json::from_str(&text).expect("and parse back");
         assert_eq!(back.len(), values.len());
         let off = values
             .iter()

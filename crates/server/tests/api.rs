@@ -943,7 +943,7 @@ async fn two_hundred_submissions_from_twenty_clients_all_finish_each_claimed_onc
     latencies_ms.sort_by(f64::total_cmp);
     println!(
         "healthz while {} workers busy: median {:.2} ms, p99 {:.2} ms",
-        service.state.pool.busy.load(Ordering::Relaxed),
+        service.state.workers.busy.load(Ordering::Relaxed),
         latencies_ms[50],
         latencies_ms[98]
     );
@@ -985,5 +985,106 @@ async fn two_hundred_submissions_from_twenty_clients_all_finish_each_claimed_onc
         "200 simulations on 2 workers in {:.1} s",
         start.elapsed().as_secs_f64()
     );
+    service.stop().await;
+}
+
+/// Two identical uploads at once: the store checked for the hash and then inserted, so the
+/// second insert hit the unique index and got a 500. Now one row is stored and both get it.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn regression_identical_concurrent_uploads_got_a_500() {
+    let (service, app) = serve(0).await;
+    let body = example("dct_synthetic_lab.tsv");
+    let uploads = (0..8).map(|_| {
+        let (app, body) = (app.clone(), body.clone());
+        tokio::spawn(async move {
+            call(
+                &app,
+                Method::POST,
+                "/v1/experiments?name=twin",
+                "text/csv",
+                body,
+            )
+            .await
+        })
+    });
+    let mut ids = Vec::new();
+    for u in uploads {
+        let r = u.await.expect("task");
+        assert!(r.status.is_success(), "{} {}", r.status, r.text);
+        ids.push(r.body["id"].as_i64().expect("an id"));
+    }
+    ids.dedup();
+    assert_eq!(ids.len(), 1, "one experiment for one file: {ids:?}");
+    let [experiments, ..] = service.state.store.table_counts().await.expect("counts");
+    assert_eq!(experiments, 1);
+    service.stop().await;
+}
+
+/// Concurrent submissions with one Idempotency-Key queue one job and all get it; a retry
+/// after the queue filled gets its job too, not a 503.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn regression_concurrent_submissions_with_one_idempotency_key_got_a_500() {
+    let limits = Limits {
+        max_queued: 2,
+        ..Limits::default()
+    };
+    let (service, app) = serve_at(&db_path(), 1, limits).await;
+    // A long calibration takes the only worker, so what comes next stays queued.
+    let experiment = upload_synthetic(&app).await;
+    let long = json!({
+        "experiment_id": experiment, "scene": "dct_homogeneous", "set": ["packing.radius_mm=1.0"],
+        "solver": "nelder-mead", "max_evals": 2000,
+    });
+    let busy = post_json(&app, "/v1/calibrations", long).await;
+    let busy = busy.body["id"].as_i64().expect("id");
+    wait_for(
+        &app,
+        &format!("/v1/calibrations/{busy}"),
+        state_is("running"),
+    )
+    .await;
+    let sim = json!({"scene": "seb_gregoire2013", "set": ["packing.radius_mm=1.0"]})
+        .to_string()
+        .into_bytes();
+    let auth = format!("Bearer {TOKEN}");
+    let submit = |key: &'static str| {
+        let (app, sim, auth) = (app.clone(), sim.clone(), auth.clone());
+        tokio::spawn(async move {
+            let headers = [
+                ("content-type", "application/json"),
+                ("idempotency-key", key),
+                ("authorization", auth.as_str()),
+            ];
+            call_with(&app, Method::POST, "/v1/simulations", &headers, sim).await
+        })
+    };
+    let mut ids = Vec::new();
+    for task in (0..6).map(|_| submit("lab-7")).collect::<Vec<_>>() {
+        let r = task.await.expect("task");
+        assert_eq!(r.status, StatusCode::ACCEPTED, "{}", r.text);
+        ids.push(r.body["id"].as_i64().expect("an id"));
+    }
+    ids.dedup();
+    assert_eq!(ids.len(), 1, "one job for one key: {ids:?}");
+    // One more fills the queue (room for two); the next is refused.
+    let other = submit("lab-8").await.expect("task");
+    assert_eq!(other.status, StatusCode::ACCEPTED, "{}", other.text);
+    let refused = submit("lab-9").await.expect("task");
+    assert_eq!(
+        refused.status,
+        StatusCode::SERVICE_UNAVAILABLE,
+        "{}",
+        refused.text
+    );
+    let retry = submit("lab-7").await.expect("task");
+    assert_eq!(retry.status, StatusCode::ACCEPTED, "{}", retry.text);
+    assert_eq!(retry.body["id"].as_i64(), Some(ids[0]));
+    post_json(&app, &format!("/v1/calibrations/{busy}/cancel"), json!({})).await;
+    wait_for(
+        &app,
+        &format!("/v1/calibrations/{busy}"),
+        state_is("cancelled"),
+    )
+    .await;
     service.stop().await;
 }

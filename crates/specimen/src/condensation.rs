@@ -8,9 +8,9 @@ use fracfit_dem::DemError;
 use fracfit_dem::reduced;
 use serde::Serialize;
 
-use crate::build::{Growth, Model};
+use crate::build::Growth;
+use crate::model::Model;
 use crate::scene::{Scene, SpecimenSpec};
-use crate::simulate::problem_of;
 
 /// Condensed operators of the scenes run so far, keyed by what they depend on: geometry,
 /// packing, plane, ν, region and growth. Strength, fracture energy, softening and friction
@@ -88,7 +88,7 @@ impl CondensationCache {
             &mut self.entries,
             counts,
             key,
-            || reduced::condense(&problem_of(model)),
+            || reduced::condense(&model.problem()),
             reduced::Condensed::scaled,
         )
     }
@@ -131,7 +131,7 @@ impl CondensationCache {
             &mut self.nominals,
             counts,
             key,
-            || reduced::Nominal::new(&problem_of(model)),
+            || reduced::Nominal::new(&model.problem()),
             reduced::Nominal::scaled,
         )
     }

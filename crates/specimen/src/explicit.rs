@@ -8,8 +8,9 @@ use fracfit_dem::explicit::{Dynamics, ExplicitSettings};
 use fracfit_dem::quasi_static::{Record, Run, StopReason};
 use serde::Serialize;
 
-use crate::build::Model;
-use crate::scene::{Scene, mm};
+use crate::model::Model;
+use crate::scene::Scene;
+use crate::units::mm;
 
 /// What the explicit level reports beyond the common summary.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -18,10 +19,11 @@ pub struct ExplicitInfo {
     pub time_steps: usize,
     /// Time step (s).
     pub dt_s: f64,
-    /// Largest kinetic over strain energy over the run.
-    pub kinetic_to_strain_max: f64,
+    /// Largest kinetic over strain energy over the run; `None` when the run ended before the
+    /// indicator counts (ten record intervals of CMOD).
+    pub kinetic_to_strain_max: Option<f64>,
     /// Largest kinetic over strain energy before the peak (the quasi-static indicator).
-    pub kinetic_to_strain_max_pre_peak: f64,
+    pub kinetic_to_strain_max_pre_peak: Option<f64>,
     /// Largest |boundary work − (kinetic + strain + damage + friction + damping)| over the
     /// boundary work.
     pub energy_balance_error: f64,

@@ -13,7 +13,7 @@
 //! and its effective force is kn·δe with δe = √(⟨δn⟩₊² + (ks/kn)·δs²) (see
 //! `fracfit_dem::cohesive`). Setting S_b = kn·δe(σt) makes every bond that crosses the crack
 //! reach its strength exactly when the macroscopic stress reaches σt. (With one S for all
-//! bonds and a normal-only rule, bonds at 60° to a pull fail only at 4/3·σt; DESIGN §1.)
+//! bonds and a normal-only rule, bonds at 60° to a pull fail only at 4/3·σt.)
 //! For ν = 0 and the bonds along m this is S = σt·d·t/√3, the seed's T5 rule.
 //!
 //! **Energy.** A straight crack along the lines of the packing crosses 2/d bonds per unit

@@ -11,6 +11,8 @@ use fracfit_dem::error::require_positive;
 use fracfit_dem::{Assembly, Bond, DemError, Particles, SpringStiffness};
 use serde::{Deserialize, Serialize};
 
+use crate::error::SceneError;
+
 /// Spacing of neighbouring lines in diameters: √3/2.
 pub const LINE_SPACING: f64 = 0.866_025_403_784_438_6;
 
@@ -258,6 +260,33 @@ pub fn bonded_assembly(
         bonds,
         thickness_m,
     }
+}
+
+/// The packing must resolve the notch (R ≤ its width) and put at least 10 particles across
+/// the ligament; both specimens check this.
+pub fn check_resolution(
+    radius_mm: f64,
+    notch_width_mm: f64,
+    ligament_mm: f64,
+) -> Result<(), SceneError> {
+    if radius_mm > notch_width_mm {
+        return Err(SceneError::field(
+            "packing.radius_mm",
+            format!(
+                "{radius_mm} mm is larger than the notch width ({notch_width_mm} mm) allows: the \
+                 notch would not be resolved; use R ≤ notch width"
+            ),
+        ));
+    }
+    if radius_mm > ligament_mm / 20.0 {
+        return Err(SceneError::field(
+            "packing.radius_mm",
+            format!(
+                "{radius_mm} mm leaves fewer than 10 particles across the {ligament_mm} mm ligament"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 #[cfg(test)]

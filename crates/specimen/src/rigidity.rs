@@ -3,7 +3,7 @@
 
 use fracfit_dem::Particles;
 
-use crate::build::CrackLine;
+use crate::model::CrackLine;
 use crate::packing::{CONTACT_TOLERANCE, touching_pairs};
 
 /// The particles of the largest part of the packing that is held rigidly. A particle has

@@ -8,31 +8,17 @@ use fracfit_dem::quasi_static::{self, Progress, Record, Settings, StopReason};
 use fracfit_dem::reduced;
 use serde::Serialize;
 
-use crate::build::{Growth, Model};
+use crate::build::Growth;
+pub use crate::build::{build, build_with};
 pub use crate::condensation::CondensationCache;
+pub use crate::error::SimulateError;
 use crate::microstructure::PhaseCounts;
-use crate::microstructure::crack::{self, CrackEvent, CrackSummary};
+use crate::model::Model;
+use crate::post::crack::{self, CrackEvent, CrackSummary};
 
-use crate::scene::{Scene, SceneError, SolverLevel, SpecimenSpec, mm};
+use crate::scene::{Scene, SceneError, SolverLevel, mm};
 /// Progress after each step (re-exported for callers that do not depend on `dem`).
 pub use fracfit_dem::quasi_static::Progress as StepProgress;
-
-/// Why a simulation failed.
-#[derive(Debug, thiserror::Error, Clone, PartialEq)]
-pub enum SimulateError {
-    /// The scene is invalid.
-    #[error(transparent)]
-    Scene(#[from] SceneError),
-    /// The solver failed (no convergence, singular system).
-    #[error("solver: {0}")]
-    Solver(DemError),
-}
-
-impl From<DemError> for SimulateError {
-    fn from(e: DemError) -> Self {
-        SimulateError::Solver(e)
-    }
-}
 
 /// Energy terms at the end of the run (J).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -176,19 +162,6 @@ pub struct Simulation {
     pub model: Model,
 }
 
-/// Builds the model of a scene, every region bond cohesive.
-pub fn build(scene: &Scene) -> Result<Model, SceneError> {
-    build_with(scene, None)
-}
-
-/// Builds the model of a scene with a band-and-growth cohesive set (reduced `"everywhere"`).
-pub fn build_with(scene: &Scene, growth: Option<&Growth>) -> Result<Model, SceneError> {
-    match &scene.specimen {
-        SpecimenSpec::Dct(g) => crate::dct::build(scene, growth, g),
-        SpecimenSpec::Seb(g) => crate::seb::build(scene, growth, g),
-    }
-}
-
 /// The lazy level: K0 factored once (cached), elements iterated as they load.
 fn solve_lazy(
     scene: &Scene,
@@ -218,7 +191,7 @@ fn solve_lazy(
 fn solve_full(scene: &Scene, progress: &mut dyn FnMut(&Progress)) -> Result<Solved, SimulateError> {
     let model = build(scene)?;
     let settings = settings(scene, &model);
-    let run = quasi_static::run(&problem_of(&model), &settings, progress)?;
+    let run = quasi_static::run(&model.problem(), &settings, progress)?;
     Ok(Solved::once(model, run, None))
 }
 
@@ -269,16 +242,6 @@ fn solve_explicit(
     };
     let (run, info) = crate::explicit::run(scene, &model, &mut report)?;
     Ok(Solved::once(model, run, Some(info)))
-}
-
-pub(crate) fn problem_of(model: &Model) -> quasi_static::Problem<'_> {
-    quasi_static::Problem {
-        assembly: &model.assembly,
-        elements: &model.elements,
-        constraints: &model.constraints,
-        load_group: model.load_group,
-        gauge: &model.gauge,
-    }
 }
 
 /// Reduced runs, growing the cohesive region wherever a condensed bond passes the
@@ -519,7 +482,7 @@ pub fn simulate_cached(
             .map_or_else(|| max_balance_error(&records), |x| x.energy_balance_error),
         time_steps: explicit.map(|x| x.time_steps),
         dt_s: explicit.map(|x| x.dt_s),
-        kinetic_to_strain_max: explicit.map(|x| x.kinetic_to_strain_max),
+        kinetic_to_strain_max: explicit.and_then(|x| x.kinetic_to_strain_max),
         explicit,
         energy: EnergySummary {
             external_work_j: last.external_work_j,

@@ -80,29 +80,23 @@ impl Default for ExplicitSettings {
 impl ExplicitSettings {
     /// Range checks naming the field.
     pub fn validate(&self) -> Result<(), DemError> {
-        require_non_negative("explicit.local_damping", self.local_damping)?;
+        require_non_negative("local_damping", self.local_damping)?;
         if self.local_damping >= 1.0 {
-            return Err(DemError::invalid(
-                "explicit.local_damping",
-                "must be below 1",
-            ));
+            return Err(DemError::invalid("local_damping", "must be below 1"));
         }
-        require_non_negative("explicit.viscous_ratio", self.viscous_ratio)?;
-        require_positive("explicit.safety", self.safety)?;
+        require_non_negative("viscous_ratio", self.viscous_ratio)?;
+        require_positive("safety", self.safety)?;
         if self.safety > 1.0 {
-            return Err(DemError::invalid("explicit.safety", "must be at most 1"));
+            return Err(DemError::invalid("safety", "must be at most 1"));
         }
         require_positive("explicit.density_kg_m3", self.density_kg_m3)?;
-        require_positive("explicit.density_scale", self.density_scale)?;
-        require_positive("explicit.max_travel", self.max_travel)?;
+        require_positive("density_scale", self.density_scale)?;
+        require_positive("max_travel", self.max_travel)?;
         if self.block_particles == 0 {
-            return Err(DemError::invalid(
-                "explicit.block_particles",
-                "must be at least 1",
-            ));
+            return Err(DemError::invalid("block_particles", "must be at least 1"));
         }
         if let Some(c) = &self.contact {
-            c.validate("explicit.contact")?;
+            c.validate("contact")?;
         }
         Ok(())
     }

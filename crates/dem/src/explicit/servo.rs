@@ -48,16 +48,13 @@ pub struct ServoSettings {
 impl ServoSettings {
     /// Range checks naming the field.
     pub fn validate(&self) -> Result<(), DemError> {
-        require_positive("explicit.cmod_per_step", self.cmod_per_step_m)?;
-        require_positive("explicit.servo_gain", self.gain)?;
-        require_positive("loading.max_cmod", self.max_cmod_m)?;
-        require_positive("loading.stop_force", self.stop_force_n)?;
-        require_positive("explicit.record_every", self.record_every_m)?;
+        require_positive("cmod_per_step", self.cmod_per_step_m)?;
+        require_positive("servo_gain", self.gain)?;
+        require_positive("max_cmod", self.max_cmod_m)?;
+        require_positive("stop_force", self.stop_force_n)?;
+        require_positive("record_every", self.record_every_m)?;
         if self.gain > 1.0 {
-            return Err(DemError::invalid(
-                "explicit.servo_gain",
-                "must be at most 1",
-            ));
+            return Err(DemError::invalid("servo_gain", "must be at most 1"));
         }
         Ok(())
     }
@@ -112,10 +109,11 @@ pub struct ServoRun {
     pub steps: usize,
     /// Time step (s).
     pub dt_s: f64,
-    /// Largest kinetic over strain energy before the peak.
-    pub kinetic_to_strain_max_pre_peak: f64,
-    /// Largest kinetic over strain energy over the run.
-    pub kinetic_to_strain_max: f64,
+    /// Largest kinetic over strain energy before the peak; `None` if the run ended before
+    /// the indicator counts (ten record intervals of CMOD, past the start-up transient).
+    pub kinetic_to_strain_max_pre_peak: Option<f64>,
+    /// Largest kinetic over strain energy over the run (`None` as above).
+    pub kinetic_to_strain_max: Option<f64>,
     /// Largest energy balance error over the records.
     pub energy_balance_error: f64,
     /// Why it stopped.
@@ -212,7 +210,8 @@ pub fn run(
     let mut was_failed = failed(d.elements, &d.states());
     let mut failures = Vec::new();
     let (mut delta_m, mut work_j, mut peak_n) = (0.0_f64, 0.0, 0.0_f64);
-    let (mut ks_pre, mut ks_all) = (0.0_f64, 0.0_f64);
+    let (mut ks_pre, mut ks_all) = (None::<f64>, None::<f64>);
+    let raise = |slot: &mut Option<f64>, v: f64| *slot = Some(slot.map_or(v, |m| m.max(v)));
     let mut next_record_m = settings.record_every_m;
     let mut target_m = 0.0;
     let mut interval = (0.0_f64, 0usize);
@@ -253,10 +252,10 @@ pub fn run(
             // the indicator counts from ten record intervals of CMOD on.
             let counted = cmod_m >= 10.0 * settings.record_every_m;
             if counted {
-                ks_all = ks_all.max(e.kinetic_to_strain());
+                raise(&mut ks_all, e.kinetic_to_strain());
             }
             if counted && !peak_passed {
-                ks_pre = ks_pre.max(e.kinetic_to_strain());
+                raise(&mut ks_pre, e.kinetic_to_strain());
             }
             continue;
         }
@@ -268,10 +267,10 @@ pub fn run(
         // before it began.
         peak_passed |= counted && force_n < 0.99 * peak_n;
         if counted {
-            ks_all = ks_all.max(e.kinetic_to_strain());
+            raise(&mut ks_all, e.kinetic_to_strain());
         }
         if counted && !peak_passed {
-            ks_pre = ks_pre.max(e.kinetic_to_strain());
+            raise(&mut ks_pre, e.kinetic_to_strain());
         }
         let past_peak = peak_n > settings.stop_force_n && force_n < peak_n;
         let done_force = past_peak && force_n < settings.stop_force_n;

@@ -5,8 +5,8 @@
 //! and borders it with the constraint (bordering algorithm, two solves with one factor):
 //! K a = r, K b = e, ΔP = (c* − g·x − g·a)/(g·b), Δx = a + ΔP·b.
 
-use super::anderson::Anderson;
 use super::system::{Evaluation, System};
+use crate::anderson::Anderson;
 use crate::element::ElementState;
 use crate::error::DemError;
 use crate::factor::Factor;

@@ -4,8 +4,8 @@
 use faer::Mat;
 use faer::linalg::solvers::Solve;
 
+use crate::anderson::Anderson;
 use crate::element::{Element, ElementLaw, ElementState};
-use crate::quasi_static::anderson::Anderson;
 use crate::quasi_static::iteration::StepFailure;
 use crate::quasi_static::system::STIFFNESS_FLOOR;
 use crate::quasi_static::{LevelInput, LevelOutput};

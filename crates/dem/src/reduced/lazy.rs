@@ -69,20 +69,20 @@ impl LazySettings {
                 ))
             }
         };
-        fraction("solver.lazy_watch", self.watch)?;
-        fraction("solver.lazy_activation", self.activation)?;
+        fraction("lazy_watch", self.watch)?;
+        fraction("lazy_activation", self.activation)?;
         if self.watch > self.activation {
             return Err(DemError::invalid(
-                "solver.lazy_watch",
+                "lazy_watch",
                 format!(
-                    "{} must not exceed solver.lazy_activation ({})",
+                    "{} must not exceed lazy_activation ({})",
                     self.watch, self.activation
                 ),
             ));
         }
         if self.max_variables < 2 {
             return Err(DemError::invalid(
-                "solver.lazy_max_variables",
+                "lazy_max_variables",
                 "must be at least 2",
             ));
         }

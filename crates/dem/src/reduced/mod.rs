@@ -1,5 +1,5 @@
-//! Reduced level (DESIGN §3, level 3): everything but the nonlinear elements is linear, so it
-//! is condensed once and only the elements are iterated.
+//! Reduced level (the levels are listed in ARCHITECTURE.md): everything but the nonlinear
+//! elements is linear, so it is condensed once and only the elements are iterated.
 //!
 //! Let K0 be the stiffness with every element at its nominal (undamaged, closed) stiffness D0,
 //! B the element gradients (δ = Bᵀu, two per element: normal and shear), e the load vector

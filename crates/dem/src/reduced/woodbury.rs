@@ -160,11 +160,8 @@ mod tests {
     }
 
     fn case(n: usize, m: usize, seed: u64) -> Case {
-        let mut s = seed;
-        let mut next = move || {
-            s = s.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
-            ((s >> 11) as f64 / (1u64 << 53) as f64) - 0.5
-        };
+        let mut rng = crate::rng::Rng::new(seed);
+        let mut next = move || rng.uniform() - 0.5;
         let r = DMatrix::from_fn(n, n, |_, _| next());
         let b = DMatrix::from_fn(n, m, |_, _| next());
         let d0: Vec<f64> = (0..m).map(|_| 0.2 + 0.1 * next()).collect();

@@ -6,8 +6,8 @@
 use fracfit_dem::Particles;
 
 use super::{ImageSpec, Phase, PhaseMap, Thresholds};
+use crate::error::SceneError;
 use crate::packing::Rect;
-use crate::scene::SceneError;
 
 const FIELD: &str = "microstructure.image.path";
 

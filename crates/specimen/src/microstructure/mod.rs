@@ -5,19 +5,16 @@
 //!
 //! - [`generate`]: random polygonal aggregates placed by a gradation, and air voids;
 //! - [`image`]: phases read from a picture of a specimen face;
-//! - [`crack`]: bond-failure events and crack statistics;
-//! - [`picture`]: the phases and failed bonds drawn as SVG or PNG.
 
-pub mod crack;
 pub mod generate;
 pub mod image;
-pub mod picture;
 
 use fracfit_dem::{ElasticProperties, Particles, Plane, SpringStiffness};
 use serde::{Deserialize, Serialize};
 
+use crate::error::SceneError;
+use crate::material::SofteningName;
 use crate::packing::Rect;
-use crate::scene::{SceneError, SofteningName};
 
 /// Phase of a particle.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -46,6 +43,16 @@ pub enum BondPhase {
 }
 
 impl BondPhase {
+    /// The scene object whose material values a bond of this phase takes.
+    pub fn scene_path(self) -> &'static str {
+        match self {
+            Self::Homogeneous => "material",
+            Self::Aggregate => "microstructure.phases.aggregate",
+            Self::Mastic => "microstructure.phases.mastic",
+            Self::Interface => "microstructure.phases.interface",
+        }
+    }
+
     /// The phase of a bond between particles of phases `a` and `b`.
     pub fn between(a: Phase, b: Phase) -> Self {
         match (a, b) {
@@ -265,7 +272,8 @@ impl MicrostructureSpec {
                     youngs_modulus_pa: e * 1e9,
                     poisson_ratio: nu,
                 }
-                .validate(plane, &format!("{PREFIX}.phases.{name}"))?,
+                .validate(plane)
+                .map_err(|e| SceneError::from_dem(e, &format!("{PREFIX}.phases.{name}")))?,
                 (None, None, "interface") => {}
                 (None, _, _) => {
                     return Err(SceneError::field(

@@ -1,6 +1,6 @@
 //! Micro ↔ macro check: a bonded strip pulled uniaxially across a straight line of cohesive
 //! bonds, in both packings and both crack orientations. It must peak at the tensile strength
-//! and dissipate Gf per unit crack area (DESIGN §1; the rule is in [`crate::fracture`]).
+//! and dissipate Gf per unit crack area (the rule is in [`crate::fracture`]).
 //!
 //! The line of cohesive bonds plays the part of the ligament: the strip is pulled by its two
 //! ends (one end held along the pull, the other tied to the load), opening-controlled by a
@@ -10,12 +10,12 @@ use fracfit_dem::constraints::Component;
 use fracfit_dem::quasi_static::{self, GaugeTerm, Settings};
 use fracfit_dem::{Assembly, Constraints};
 
-use crate::build::{
-    BondRules, CrackLine, Plan, WorkRule, bond_packing, fracture_inputs, gauge_pair, nearest,
-};
+use crate::build::bonds::{BondRules, Plan, WorkRule, bond_packing, fracture_inputs, nearest};
+use crate::build::support::gauge_pair;
+use crate::error::SimulateError;
+use crate::model::CrackLine;
 use crate::packing::{Arrangement, LINE_SPACING, Lattice};
 use crate::scene::{FractureRegion, Scene, SceneError};
-use crate::simulate::SimulateError;
 use crate::validation::vertical_section_width;
 
 /// Which way the crack runs relative to the packing's lines.

@@ -2,129 +2,22 @@
 //! JSON with the unit in every key. Every field has a default except the SE(B) geometry;
 //! unknown fields are errors; `--set dotted.path=value` overrides any field.
 
-use fracfit_dem::bond_law::Softening;
+use fracfit_dem::Plane;
 use fracfit_dem::error::require_positive;
-use fracfit_dem::{ElasticProperties, Plane};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
+mod overrides;
+
+pub use crate::dct::DctGeometry;
+pub use crate::error::SceneError;
+use crate::error::json_error_field;
+pub use crate::material::{Kink, MaterialSpec, SofteningName};
 use crate::microstructure::MicrostructureSpec;
 use crate::packing::Arrangement;
-
-/// A scene error, naming the field.
-#[derive(Debug, thiserror::Error, Clone, PartialEq)]
-pub enum SceneError {
-    /// The JSON does not parse or does not match the schema.
-    #[error("scene field `{field}`: {reason}")]
-    Field {
-        /// Dotted path of the field.
-        field: String,
-        /// What is wrong.
-        reason: String,
-    },
-}
-
-impl SceneError {
-    /// Shorthand.
-    pub fn field(field: impl Into<String>, reason: impl Into<String>) -> Self {
-        SceneError::Field {
-            field: field.into(),
-            reason: reason.into(),
-        }
-    }
-
-    /// The dotted field path.
-    pub fn field_name(&self) -> &str {
-        match self {
-            SceneError::Field { field, .. } => field,
-        }
-    }
-}
-
-impl From<fracfit_dem::DemError> for SceneError {
-    fn from(e: fracfit_dem::DemError) -> Self {
-        match e {
-            fracfit_dem::DemError::InvalidParameter { field, reason } => {
-                SceneError::Field { field, reason }
-            }
-            other => SceneError::field("scene", other.to_string()),
-        }
-    }
-}
-
-/// ASTM D7313 DC(T) geometry (mm). The defaults are the standard's, in this one place.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct DctGeometry {
-    /// Disk diameter D.
-    pub diameter_mm: f64,
-    /// Thickness B.
-    pub thickness_mm: f64,
-    /// W: load line to the back edge.
-    pub w_mm: f64,
-    /// a: load line to the notch tip.
-    pub notch_length_mm: f64,
-    /// Load line to the flat face, where the CMOD gauge sits.
-    pub load_line_to_face_mm: f64,
-    /// Loading hole diameter (the pins fill it).
-    pub hole_diameter_mm: f64,
-    /// Hole centres either side of the notch axis.
-    pub hole_offset_mm: f64,
-    /// Notch width.
-    pub notch_width_mm: f64,
-}
-
-impl Default for DctGeometry {
-    fn default() -> Self {
-        Self {
-            diameter_mm: 150.0,
-            thickness_mm: 50.0,
-            w_mm: 110.0,
-            notch_length_mm: 27.5,
-            load_line_to_face_mm: 35.0,
-            hole_diameter_mm: 25.0,
-            hole_offset_mm: 25.0,
-            notch_width_mm: 1.5,
-        }
-    }
-}
-
-/// SE(B) three-point bending beam geometry (mm). Length, span, depth and notch depth have
-/// no default.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SebGeometry {
-    /// Beam length.
-    pub length_mm: f64,
-    /// Support span.
-    pub span_mm: f64,
-    /// Beam depth.
-    pub depth_mm: f64,
-    /// Thickness.
-    #[serde(default = "default_thickness_mm")]
-    pub thickness_mm: f64,
-    /// Notch depth from the bottom face.
-    pub notch_depth_mm: f64,
-    /// Notch width.
-    #[serde(default = "default_notch_width_mm")]
-    pub notch_width_mm: f64,
-    /// CMOD gauge points at ± this from the notch axis; default: the notch mouth edges.
-    #[serde(default)]
-    pub cmod_gauge_half_distance_mm: Option<f64>,
-    /// Radius of the support rollers and the loading nose.
-    #[serde(default = "default_roller_radius_mm")]
-    pub roller_radius_mm: f64,
-}
-
-fn default_thickness_mm() -> f64 {
-    50.0
-}
-fn default_notch_width_mm() -> f64 {
-    1.5
-}
-fn default_roller_radius_mm() -> f64 {
-    5.0
-}
+pub use crate::seb::SebGeometry;
+pub use crate::units::mm;
+pub use overrides::apply_override;
 
 /// The specimen.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -176,102 +69,6 @@ impl Default for PackingSpec {
         Self {
             radius_mm: 0.35,
             arrangement: None,
-        }
-    }
-}
-
-/// Softening shape names.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum SofteningName {
-    /// Linear softening (the seed's bilinear cohesive law).
-    #[default]
-    Linear,
-    /// Two softening lines with a kink (Petersson/Hillerborg).
-    Bilinear,
-    /// σ = σt·exp(−σt·w/Gf).
-    Exponential,
-}
-
-/// Kink of the bilinear softening, as fractions of the softening length and the strength.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct Kink {
-    /// Position along the softening branch, 0–1 (Petersson: 2/9).
-    pub opening_ratio: f64,
-    /// Force over the strength, 0–1 (Petersson: 1/3).
-    pub force_ratio: f64,
-}
-
-impl Default for Kink {
-    fn default() -> Self {
-        Self {
-            opening_ratio: 2.0 / 9.0,
-            force_ratio: 1.0 / 3.0,
-        }
-    }
-}
-
-/// Homogeneous material; defaults are the seed's homogeneous DC(T) (−10 °C).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct MaterialSpec {
-    /// Young's modulus E (GPa).
-    pub youngs_modulus_gpa: f64,
-    /// Poisson's ratio ν (–).
-    pub poisson_ratio: f64,
-    /// Tensile strength σt (MPa).
-    pub strength_mpa: f64,
-    /// Fracture energy Gf (J/m²).
-    pub fracture_energy_j_m2: f64,
-    /// Density ρ (kg/m³), used by the explicit solver.
-    pub density_kg_m3: f64,
-    /// Friction coefficient μ of crack faces and of the pins/rollers (–).
-    pub friction: f64,
-    /// Softening shape.
-    pub softening: SofteningName,
-    /// Kink of `"bilinear"` softening.
-    pub softening_kink: Kink,
-}
-
-impl Default for MaterialSpec {
-    fn default() -> Self {
-        Self {
-            youngs_modulus_gpa: 14.2,
-            poisson_ratio: 0.2,
-            strength_mpa: 3.56,
-            fracture_energy_j_m2: 344.0,
-            density_kg_m3: 2400.0,
-            friction: 0.5,
-            softening: SofteningName::Linear,
-            softening_kink: Kink::default(),
-        }
-    }
-}
-
-impl MaterialSpec {
-    /// The bond law's softening shape.
-    pub fn softening(&self) -> Softening {
-        self.softening_of(self.softening)
-    }
-
-    /// The bond law of softening `name`, with this material's kink.
-    pub fn softening_of(&self, name: SofteningName) -> Softening {
-        match name {
-            SofteningName::Linear => Softening::Linear,
-            SofteningName::Bilinear => Softening::Bilinear {
-                kink_opening_ratio: self.softening_kink.opening_ratio,
-                kink_force_ratio: self.softening_kink.force_ratio,
-            },
-            SofteningName::Exponential => Softening::Exponential,
-        }
-    }
-
-    /// E and ν in SI.
-    pub fn elastic(&self) -> ElasticProperties {
-        ElasticProperties {
-            youngs_modulus_pa: self.youngs_modulus_gpa * 1e9,
-            poisson_ratio: self.poisson_ratio,
         }
     }
 }
@@ -489,13 +286,15 @@ impl Scene {
         }
         let scene: Scene = serde_path_to_error::deserialize(value).map_err(|e| {
             let path = e.path().to_string();
+            let reason = e.into_inner().to_string();
+            let field = json_error_field(&path, &reason);
             SceneError::field(
-                if path == "." {
-                    "scene".to_string()
+                if field.is_empty() {
+                    "scene".into()
                 } else {
-                    path
+                    field
                 },
-                e.into_inner().to_string(),
+                reason,
             )
         })?;
         scene.validate()?;
@@ -536,7 +335,10 @@ impl Scene {
         };
         positive("packing.radius_mm", self.packing.radius_mm)?;
         let m = &self.material;
-        self.material.elastic().validate(self.plane, "material")?;
+        self.material
+            .elastic()
+            .validate(self.plane)
+            .map_err(|e| SceneError::from_dem(e, "material"))?;
         positive("material.strength_mpa", m.strength_mpa)?;
         positive("material.fracture_energy_j_m2", m.fracture_energy_j_m2)?;
         positive("material.density_kg_m3", m.density_kg_m3)?;
@@ -612,46 +414,4 @@ impl Scene {
             }
         }
     }
-}
-
-/// Applies one `dotted.path=value` override.
-pub fn apply_override(root: &mut Value, assignment: &str) -> Result<(), SceneError> {
-    let Some((path, raw)) = assignment.split_once('=') else {
-        return Err(SceneError::field(
-            "--set",
-            format!("`{assignment}` is not of the form dotted.path=value"),
-        ));
-    };
-    let path = path.trim();
-    if path.is_empty() || path.split('.').any(str::is_empty) {
-        return Err(SceneError::field(
-            "--set",
-            format!("`{path}` is not a dotted field path"),
-        ));
-    }
-    let value =
-        serde_json::from_str(raw.trim()).unwrap_or_else(|_| Value::String(raw.trim().into()));
-    let mut node = root;
-    let parts: Vec<&str> = path.split('.').collect();
-    for (k, part) in parts.iter().enumerate() {
-        let Value::Object(map) = node else {
-            return Err(SceneError::field(
-                parts[..k].join("."),
-                "is not an object, so it has no fields to set",
-            ));
-        };
-        if k + 1 == parts.len() {
-            map.insert((*part).to_string(), value);
-            return Ok(());
-        }
-        node = map
-            .entry((*part).to_string())
-            .or_insert_with(|| Value::Object(Default::default()));
-    }
-    Ok(())
-}
-
-/// Millimetres to metres.
-pub fn mm(v: f64) -> f64 {
-    v * 1e-3
 }

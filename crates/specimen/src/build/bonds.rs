@@ -1,81 +1,18 @@
-//! What the DC(T) and SE(B) builders share: the crack line, the notch, bond classification
-//! and the finished model (the rigid bodies are in [`crate::disk`]).
+//! What the DC(T) and SE(B) builders share: the packing of the specimen's region, the notch,
+//! bond classification and the micro ↔ macro inputs (the rigid bodies are in [`crate::disk`]).
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use fracfit_dem::constraints::{Component, GroupId};
 use fracfit_dem::element::{Element, ElementLaw};
-use fracfit_dem::quasi_static::GaugeTerm;
-use fracfit_dem::{Assembly, Bond, Constraints, DemError, Particles, SpringStiffness};
+use fracfit_dem::{Bond, Particles, SpringStiffness};
 
+use crate::error::SceneError;
 use crate::fracture::FractureInputs;
 use crate::microstructure::{self, BondPhase, Phase, PhaseCounts, PhaseSpec};
-use crate::packing::{Arrangement, CONTACT_TOLERANCE, LINE_SPACING, Rect, touching_pairs};
-use crate::scene::{FractureRegion, Scene, SceneError, mm};
-
-/// The straight crack path: the line where `normal`-coordinate = `offset_m`, notched from
-/// `notch_from_m` to `tip_m` along it and ligament from `tip_m` to `end_m`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CrackLine {
-    /// Crack normal, an axis: [0, 1] (crack along x) or [1, 0] (crack along y).
-    pub normal: [f64; 2],
-    /// Position of the line along the normal (m).
-    pub offset_m: f64,
-    /// Notch tip, along the line (m).
-    pub tip_m: f64,
-    /// End of the ligament, along the line (m).
-    pub end_m: f64,
-    /// Notch width (m).
-    pub notch_width_m: f64,
-}
-
-impl CrackLine {
-    fn across(&self, x: f64, y: f64) -> f64 {
-        self.normal[0] * x + self.normal[1] * y - self.offset_m
-    }
-
-    fn along(&self, x: f64, y: f64) -> f64 {
-        self.normal[1] * x + self.normal[0] * y
-    }
-
-    /// True if (x, y) lies in the notch slot.
-    pub fn in_notch(&self, x: f64, y: f64) -> bool {
-        self.along(x, y) < self.tip_m && self.across(x, y).abs() < 0.5 * self.notch_width_m
-    }
-
-    /// True when particles `i` and `j` of `particles` touch across the notch, where they are
-    /// never bonded.
-    pub fn cuts(&self, particles: &Particles, i: usize, j: usize) -> bool {
-        let (xi, yi) = (particles.x_m[i], particles.y_m[i]);
-        let (xj, yj) = (particles.x_m[j], particles.y_m[j]);
-        self.across(xi, yi) * self.across(xj, yj) < 0.0
-            && self.along(0.5 * (xi + xj), 0.5 * (yi + yj)) < self.tip_m
-    }
-
-    /// Ligament length (m).
-    pub fn ligament_m(&self) -> f64 {
-        self.end_m - self.tip_m
-    }
-
-    /// A lattice anchor putting the crack line midway between particles: between two lines
-    /// when the crack runs along them, between two particles of a line otherwise.
-    pub fn anchor(&self, arrangement: Arrangement, radius_m: f64, along_m: f64) -> [f64; 2] {
-        let d = 2.0 * radius_m;
-        let crack_along_x = self.normal[1] != 0.0;
-        let lines_along_x = arrangement == Arrangement::Horizontal;
-        let shift = if crack_along_x == lines_along_x {
-            0.5 * LINE_SPACING * d
-        } else {
-            0.25 * d
-        };
-        let c = self.offset_m + shift;
-        if crack_along_x {
-            [along_m, c]
-        } else {
-            [c, along_m]
-        }
-    }
-}
+use crate::model::CrackLine;
+use crate::packing::{Arrangement, CONTACT_TOLERANCE, Rect, touching_pairs};
+use crate::scene::{FractureRegion, Scene};
+use crate::units::mm;
 
 /// How a particle pair is bonded.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -376,7 +313,9 @@ pub fn bond_packing(
                     }
                     FractureRegion::Everywhere => max_strength(rule),
                 };
-                let bond = rule.bond(strength_n, work_j(rule))?;
+                let bond = rule
+                    .bond(strength_n, work_j(rule))
+                    .map_err(|e| SceneError::from_dem(e, phase.scene_path()))?;
                 out.cohesive.push(Element::between(
                     particles,
                     i,
@@ -388,33 +327,6 @@ pub fn bond_packing(
         }
     }
     Ok(out)
-}
-
-/// The packing must resolve the notch (R ≤ its width) and put at least 10 particles across
-/// the ligament; both specimens check this.
-pub fn check_resolution(
-    radius_mm: f64,
-    notch_width_mm: f64,
-    ligament_mm: f64,
-) -> Result<(), SceneError> {
-    if radius_mm > notch_width_mm {
-        return Err(SceneError::field(
-            "packing.radius_mm",
-            format!(
-                "{radius_mm} mm is larger than the notch width ({notch_width_mm} mm) allows: the \
-                 notch would not be resolved; use R ≤ notch width"
-            ),
-        ));
-    }
-    if radius_mm > ligament_mm / 20.0 {
-        return Err(SceneError::field(
-            "packing.radius_mm",
-            format!(
-                "{radius_mm} mm leaves fewer than 10 particles across the {ligament_mm} mm ligament"
-            ),
-        ));
-    }
-    Ok(())
 }
 
 /// Index of the particle among the first `count` nearest to (x, y) satisfying `accept`.
@@ -433,48 +345,6 @@ pub fn nearest(
         })
 }
 
-/// A specimen ready to solve.
-#[derive(Debug, Clone)]
-pub struct Model {
-    /// Particle radius the specimen was packed with (m): the scene's, or the SE(B)'s fitted
-    /// radius ([`crate::seb::fitted_radius_m`]).
-    pub radius_m: f64,
-    /// Particles (the specimen's first, then the rigid bodies) and elastic bonds.
-    pub assembly: Assembly,
-    /// Cohesive bonds and rigid-body contacts.
-    pub elements: Vec<Element>,
-    /// Supports and ties.
-    pub constraints: Constraints,
-    /// Group of the load P.
-    pub load_group: GroupId,
-    /// CMOD gauge.
-    pub gauge: Vec<GaugeTerm>,
-    /// Specimen particles (rigid bodies excluded).
-    pub particles: usize,
-    /// Bonds (elastic and cohesive).
-    pub bonds: usize,
-    /// Cohesive bonds.
-    pub cohesive_bonds: usize,
-    /// The crack line.
-    pub crack: CrackLine,
-    /// Thickness (m).
-    pub thickness_m: f64,
-    /// Largest bond strength (N), the force scale of the tolerance.
-    pub max_strength_n: f64,
-    /// Packing used.
-    pub arrangement: Arrangement,
-    /// Elastic bonds that could fail (growing region), with springs and strength (N).
-    pub watched: Vec<(usize, usize, SpringStiffness, f64)>,
-    /// Phase of each specimen particle (empty for a homogeneous scene).
-    pub particle_phase: Vec<Phase>,
-    /// Phase of each cohesive element (the first `cohesive_bonds` elements).
-    pub cohesive_phase: Vec<BondPhase>,
-    /// Bonds per phase.
-    pub bond_counts: BTreeMap<BondPhase, usize>,
-    /// Particle counts per phase (heterogeneous scenes).
-    pub phase_counts: Option<PhaseCounts>,
-}
-
 /// The micro ↔ macro rule's inputs from a scene, for thickness `thickness_m`.
 pub fn fracture_inputs(scene: &Scene, thickness_m: f64) -> Result<FractureInputs, SceneError> {
     let elastic = scene.material.elastic();
@@ -489,35 +359,4 @@ pub fn fracture_inputs(scene: &Scene, thickness_m: f64) -> Result<FractureInputs
         thickness_m,
         springs: elastic.springs(scene.plane, thickness_m)?,
     })
-}
-
-/// With ν at the packing's limit there is no shear spring, so particle rotations carry
-/// nothing and are fixed to keep the matrix regular.
-pub fn fix_rotations_without_shear(
-    constraints: &mut Constraints,
-    rules: &BondRules,
-    count: usize,
-) -> Result<(), DemError> {
-    if rules.shearless() {
-        for k in 0..count {
-            constraints.prescribe(k, Component::Theta, 0.0)?;
-        }
-    }
-    Ok(())
-}
-
-/// CMOD = u(a) − u(b) along `component`.
-pub fn gauge_pair(a: usize, b: usize, component: Component) -> Vec<GaugeTerm> {
-    vec![
-        GaugeTerm {
-            particle: a,
-            component,
-            coefficient: 1.0,
-        },
-        GaugeTerm {
-            particle: b,
-            component,
-            coefficient: -1.0,
-        },
-    ]
 }

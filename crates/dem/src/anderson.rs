@@ -3,7 +3,10 @@
 //! The secant iteration with a kept factor is a contraction, but a slow one once bonds soften;
 //! mixing the last m steps by least squares makes it converge in a few iterations. With
 //! weights summing to one, a mix of iterates that each meet the (affine) CMOD constraint
-//! meets it too.
+//! meets it too. Both the full level's secant iteration and the reduced levels use it.
+
+use faer::Mat;
+use faer::linalg::solvers::SolveLstsq;
 
 /// History of the last `depth` steps.
 #[derive(Debug, Clone)]
@@ -61,50 +64,37 @@ impl Anderson {
     }
 }
 
-/// γ minimising ‖f − Σ γ_i df_i‖ by the regularised normal equations; None if empty or
-/// degenerate.
+/// γ minimising ‖f − Σ γ_i df_i‖² + λ²‖γ‖², λ = 1e-6·max‖df_i‖ (Tikhonov: nearly dependent
+/// steps get small weights, not huge ones), by faer's Householder QR of the stacked
+/// [df; λI] (not the normal equations, whose condition number is the square of it); None if
+/// there is no history or it is not finite.
 fn least_squares(df: &[Vec<f64>], f: &[f64]) -> Option<Vec<f64>> {
     let m = df.len();
-    if m == 0 {
+    let n = f.len();
+    if m == 0 || df.iter().any(|c| c.len() != n) {
         return None;
     }
-    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
-    let mut a = vec![vec![0.0; m + 1]; m];
-    for i in 0..m {
-        for j in 0..m {
-            a[i][j] = dot(&df[i], &df[j]);
-        }
-        a[i][m] = dot(&df[i], f);
-    }
-    let scale = (0..m).map(|i| a[i][i]).fold(0.0, f64::max);
+    let scale = df
+        .iter()
+        .map(|c| c.iter().map(|v| v * v).sum::<f64>().sqrt())
+        .fold(0.0, f64::max);
     if !(scale > 0.0 && scale.is_finite()) {
         return None;
     }
-    for (i, row) in a.iter_mut().enumerate() {
-        row[i] += 1e-12 * scale;
-    }
-    // Gaussian elimination with partial pivoting on the small m×m system.
-    for c in 0..m {
-        let p = (c..m).max_by(|&x, &y| a[x][c].abs().total_cmp(&a[y][c].abs()))?;
-        a.swap(c, p);
-        let piv = a[c][c];
-        if piv.abs() <= 1e-14 * scale {
-            return None;
+    let lambda = 1e-6 * scale;
+    let a = Mat::from_fn(n + m, m, |i, j| {
+        if i < n {
+            df[j][i]
+        } else if i - n == j {
+            lambda
+        } else {
+            0.0
         }
-        let pivot_row = a[c].clone();
-        for row in a.iter_mut().skip(c + 1) {
-            let k = row[c] / piv;
-            for (v, p) in row.iter_mut().zip(&pivot_row).skip(c) {
-                *v -= k * p;
-            }
-        }
-    }
-    let mut x = vec![0.0; m];
-    for r in (0..m).rev() {
-        let s: f64 = (r + 1..m).map(|j| a[r][j] * x[j]).sum();
-        x[r] = (a[r][m] - s) / a[r][r];
-    }
-    x.iter().all(|v| v.is_finite()).then_some(x)
+    });
+    let b = Mat::from_fn(n + m, 1, |i, _| if i < n { f[i] } else { 0.0 });
+    let x = a.qr().solve_lstsq(&b);
+    let gamma: Vec<f64> = (0..m).map(|k| x[(k, 0)]).collect();
+    gamma.iter().all(|v| v.is_finite()).then_some(gamma)
 }
 
 #[cfg(test)]

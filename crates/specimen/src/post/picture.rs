@@ -5,9 +5,9 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use super::Phase;
 use super::crack::CrackEvent;
-use crate::build::Model;
+use crate::microstructure::Phase;
+use crate::model::Model;
 
 /// What to draw.
 #[derive(Debug, Clone, Copy)]

@@ -14,9 +14,9 @@ use std::collections::BTreeMap;
 use fracfit_dem::quasi_static::Failure;
 use serde::Serialize;
 
-use super::BondPhase;
-use super::generate::Grid;
-use crate::build::Model;
+use crate::microstructure::BondPhase;
+use crate::microstructure::generate::Grid;
+use crate::model::Model;
 use crate::packing::Rect;
 
 /// One bond failure.

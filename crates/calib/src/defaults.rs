@@ -1,0 +1,16 @@
+//! The defaults of a fit, in this one place: the library's [`crate::SolverConfig`], the CLI's flags,
+//! the API's request fields and `api/openapi.yaml` (tested against the request type) take
+//! theirs from here.
+
+/// Solver name: Levenberg–Marquardt, as the residuals are a smooth least-squares problem.
+pub const SOLVER: &str = "lm";
+/// Most forward runs, all starts together.
+pub const MAX_EVALUATIONS: usize = 150;
+/// Starts.
+pub const STARTS: usize = 1;
+/// Seed of the start design.
+pub const SEED: u64 = 0;
+/// Compared curve points.
+pub const POINTS: usize = 100;
+/// Parameters fitted when none are named.
+pub const FIT: &str = "strength,fracture_energy";

@@ -1,0 +1,98 @@
+//! `GET /v1/calibrations/{id}/events`: a calibration's progress as server-sent events.
+
+use std::convert::Infallible;
+use std::time::Duration;
+
+use axum::extract::{Path, State};
+use axum::response::sse::{Event, KeepAlive, Sse};
+use fracfit_store::{JobKind, Store, StoreError};
+use futures_util::stream::{self, Stream};
+
+use super::AppState;
+use super::jobs::job_of_kind;
+use super::views::job_view;
+use crate::problem::Problem;
+
+/// `GET /v1/calibrations/{id}/events`: one server-sent event per optimiser iteration
+/// (`progress`), then one `end` event with the job's final state.
+pub async fn calibration_events(
+    State(app): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Sse<impl Stream<Item = Result<Event, Infallible>>>, Problem> {
+    let job = job_of_kind(&app, JobKind::Calibration, &id).await?;
+    let poll = Poll {
+        store: app.store.clone(),
+        id: job.id,
+        after: 0,
+        done: false,
+        pending: Vec::new(),
+    };
+    let s = stream::unfold(poll, |mut poll| async move {
+        if let Some(e) = poll.pending.pop() {
+            return Some((Ok(e), poll));
+        }
+        if poll.done {
+            return None;
+        }
+        poll.fetch().await;
+        if poll.pending.is_empty() {
+            tokio::time::sleep(Duration::from_millis(300)).await;
+        }
+        // A comment line keeps the stream moving between polls.
+        Some((Ok(Event::default().comment("poll")), poll))
+    });
+    Ok(Sse::new(s).keep_alive(KeepAlive::default()))
+}
+
+/// The stream's state: events after `after` go out in order (`pending` holds them reversed).
+struct Poll {
+    store: Store,
+    id: i64,
+    after: i64,
+    done: bool,
+    pending: Vec<Event>,
+}
+
+/// An event whose data is a JSON value (its `Display` is the JSON text, and cannot fail).
+fn json_event(name: &str, data: &serde_json::Value) -> Event {
+    Event::default().event(name).data(data.to_string())
+}
+
+impl Poll {
+    /// New progress events, and `end` once the job is over. A database error ends the
+    /// stream with an `error` event naming it, instead of a stream that goes quiet.
+    async fn fetch(&mut self) {
+        let read = async {
+            let events = self.store.events(self.id, self.after).await?;
+            let job = self.store.job(self.id).await?;
+            Ok::<_, StoreError>((events, job))
+        };
+        let (events, job) = match read.await {
+            Ok(found) => found,
+            Err(e) => {
+                let problem =
+                    serde_json::json!({ "title": "store error", "detail": e.to_string() });
+                self.pending.push(json_event("error", &problem));
+                self.done = true;
+                return;
+            }
+        };
+        self.after = events.last().map_or(self.after, |e| e.id);
+        let finished = job.as_ref().is_none_or(|j| j.state.is_terminal());
+        if finished {
+            let end = match job.map(|j| serde_json::to_value(job_view(j, false))) {
+                Some(Ok(v)) => v,
+                Some(Err(e)) => {
+                    serde_json::json!({ "title": "view error", "detail": e.to_string() })
+                }
+                None => serde_json::Value::Null,
+            };
+            self.pending.push(json_event("end", &end));
+        }
+        for ev in events.into_iter().rev() {
+            self.pending
+                .push(json_event("progress", &ev.payload).id(ev.id.to_string()));
+        }
+        self.done = finished;
+    }
+}
