@@ -132,22 +132,26 @@ paths:
   /v1/openapi.json:
     get:
       summary: This document as JSON
+      security: []
       responses:
         '200': { description: OpenAPI 3.1, content: { application/json: { schema: { type: object } } } }
   /healthz:
     get:
       summary: Health (the database answers)
+      security: []
       responses:
         '200': { description: Healthy, content: { application/json: { schema: { type: object, properties: { status: { type: string }, workers: { type: integer }, busy: { type: integer } } } } } }
         '503': { $ref: '#/components/responses/Problem' }
   /metrics:
     get:
       summary: Prometheus metrics (jobs by state, queue depth, busy workers, job durations)
+      security: []
       responses:
         '200': { description: Prometheus text format, content: { text/plain: { schema: { type: string } } } }
   /:
     get:
       summary: The dashboard (HTML)
+      security: []
       responses:
         '200': { description: The page, content: { text/html: { schema: { type: string } } } }
 components:

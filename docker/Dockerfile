@@ -14,5 +14,5 @@ WORKDIR /data
 EXPOSE 8080
 # SIGTERM stops gracefully: running jobs go back to the queue in /data/fracfit.db.
 STOPSIGNAL SIGTERM
-HEALTHCHECK --interval=30s --timeout=5s CMD ["/bin/sh", "-c", "exec 3<>/dev/tcp/127.0.0.1/8080 && printf 'GET /healthz HTTP/1.0\\r\\n\\r\\n' >&3 && grep -q '\"ok\"' <&3"]
+HEALTHCHECK --interval=30s --timeout=5s CMD ["fracfit", "healthcheck", "--url", "http://127.0.0.1:8080/healthz"]
 ENTRYPOINT ["fracfit", "serve", "--listen", "0.0.0.0:8080", "--database", "/data/fracfit.db"]

@@ -4,6 +4,7 @@
 
 mod bench;
 mod calibrate;
+mod healthcheck;
 mod plot;
 mod serve;
 mod simulate;
@@ -57,6 +58,8 @@ enum Command {
     /// API tokens: `fracfit token create --name NAME` prints a new token; writes need one.
     #[command(subcommand)]
     Token(TokenCommand),
+    /// Ask a running server's `/healthz`: exit 0 if it is healthy (the Docker HEALTHCHECK).
+    Healthcheck(healthcheck::HealthcheckArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -74,6 +77,7 @@ fn main() -> ExitCode {
         Command::Calibrate(args) => calibrate::run(&args),
         Command::Serve(args) => serve::run(&args),
         Command::Token(TokenCommand::Create(args)) => serve::add_token(&args),
+        Command::Healthcheck(args) => healthcheck::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -343,3 +343,43 @@ fn sigterm_puts_a_running_job_back_in_the_queue() {
     assert_eq!(j.state, fracfit_store::JobState::Queued, "{j:?}");
     assert_eq!(j.attempts, 0, "a graceful stop is not a failed attempt");
 }
+
+/// The Docker `HEALTHCHECK` opened `/dev/tcp` under `/bin/sh` (dash has no such thing), so
+/// the container always reported unhealthy. `fracfit healthcheck` asks `/healthz` instead.
+#[test]
+fn regression_the_docker_healthcheck_needed_bash_and_always_failed() {
+    let dockerfile = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../docker/Dockerfile"
+    ))
+    .expect("Dockerfile");
+    let check = dockerfile
+        .lines()
+        .find(|l| l.starts_with("HEALTHCHECK"))
+        .expect("a HEALTHCHECK");
+    assert!(check.contains("\"fracfit\", \"healthcheck\""), "{check}");
+    assert!(!check.contains("/dev/tcp"), "{check}");
+    let db = temp_db("health");
+    let port = free_port();
+    let mut server = start(&db, port);
+    let url = format!("http://127.0.0.1:{port}/healthz");
+    let ok = Command::new(env!("CARGO_BIN_EXE_fracfit"))
+        .args(["healthcheck", "--url", &url])
+        .output()
+        .expect("run fracfit");
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    assert!(String::from_utf8_lossy(&ok.stdout).contains("\"ok\""));
+    let _ = server.child.kill();
+    let _ = server.child.wait();
+    let down = Command::new(env!("CARGO_BIN_EXE_fracfit"))
+        .args(["healthcheck", "--url", &url, "--timeout-s", "2"])
+        .output()
+        .expect("run fracfit");
+    assert!(!down.status.success());
+    let why = String::from_utf8_lossy(&down.stderr);
+    assert!(why.contains("does not answer"), "{why}");
+}

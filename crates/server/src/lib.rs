@@ -65,6 +65,7 @@ pub fn router(state: AppState) -> Router {
         .route("/metrics", get(api::metrics))
         .route("/", get(dashboard))
         .fallback(api::not_found)
+        .method_not_allowed_fallback(api::method_not_allowed)
         .layer(middleware::from_fn_with_state(state.clone(), require_token))
         .layer(DefaultBodyLimit::max(state.limits.max_body_bytes))
         .layer(tower_http::trace::TraceLayer::new_for_http())
@@ -72,7 +73,7 @@ pub fn router(state: AppState) -> Router {
 }
 
 /// Paths any client may read: health, metrics, the spec and the dashboard page itself.
-const ALWAYS_OPEN: [&str; 4] = ["/healthz", "/metrics", "/v1/openapi.json", "/"];
+pub const ALWAYS_OPEN: [&str; 4] = ["/healthz", "/metrics", "/v1/openapi.json", "/"];
 
 /// Writes need `Authorization: Bearer TOKEN` (`fracfit token create --name NAME`); reads too
 /// unless the server was started with public reads (the default).

@@ -1088,3 +1088,63 @@ async fn regression_concurrent_submissions_with_one_idempotency_key_got_a_500() 
     .await;
     service.stop().await;
 }
+
+/// `GET /v1/calibrations` (a real path, a wrong method) got an empty 405; a simulation's
+/// `links.events` pointed to `/v1/simulations/{id}/events`, which does not exist.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn regression_a_wrong_method_got_an_empty_405_and_simulations_linked_no_stream() {
+    let (service, app) = serve(1).await;
+    let r = get(&app, "/v1/calibrations").await;
+    assert_eq!(r.status, StatusCode::METHOD_NOT_ALLOWED, "{}", r.text);
+    assert_eq!(
+        r.headers
+            .get(header::CONTENT_TYPE)
+            .and_then(|v| v.to_str().ok()),
+        Some("application/problem+json")
+    );
+    assert_eq!(r.body["status"], 405, "{}", r.text);
+    let sim = post_json(
+        &app,
+        "/v1/simulations",
+        json!({"scene": "seb_gregoire2013", "set": ["packing.radius_mm=1.0"]}),
+    )
+    .await;
+    assert_eq!(sim.status, StatusCode::ACCEPTED, "{}", sim.text);
+    assert!(sim.body["links"]["events"].is_null(), "{}", sim.text);
+    assert!(sim.body["links"]["self"].is_string());
+    let experiment = upload_synthetic(&app).await;
+    let cal = post_json(&app, "/v1/calibrations", coarse_calibration(experiment)).await;
+    let id = cal.body["id"].as_i64().expect("id");
+    assert_eq!(
+        cal.body["links"]["events"],
+        format!("/v1/calibrations/{id}/events")
+    );
+    let cancel = post_json(&app, &format!("/v1/calibrations/{id}/cancel"), json!({})).await;
+    assert_eq!(cancel.status, StatusCode::ACCEPTED);
+    service.stop().await;
+}
+
+/// Every multipart error became a 413, so a truncated form read as "too large".
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn regression_a_broken_multipart_form_was_called_too_large() {
+    let (service, app) = serve(1).await;
+    let before = service.state.store.table_counts().await.expect("counts");
+    // The file part never ends: no closing boundary.
+    let body = b"--XYZ\r\nContent-Disposition: form-data; name=\"file\"; filename=\"a.csv\"\r\n\
+                 Content-Type: text/csv\r\n\r\nCMOD (mm),Force (kN)\r\n0.0,0.0\r\n0.01,1.0"
+        .to_vec();
+    let r = call(
+        &app,
+        Method::POST,
+        "/v1/experiments",
+        "multipart/form-data; boundary=XYZ",
+        body,
+    )
+    .await;
+    assert!(r.status.is_client_error(), "{} {}", r.status, r.text);
+    assert_ne!(r.status, StatusCode::PAYLOAD_TOO_LARGE, "{}", r.text);
+    assert_eq!(r.body["errors"][0]["field"], "file", "{}", r.text);
+    let after = service.state.store.table_counts().await.expect("counts");
+    assert_eq!(before, after, "nothing stored");
+    service.stop().await;
+}

@@ -119,3 +119,24 @@ fn the_library_cli_and_api_share_one_definition_of_each_fit_default() {
     assert_eq!(api["max_evals"], defaults::MAX_EVALUATIONS);
     assert_eq!(api["fit"].as_array().map(Vec::len), Some(2));
 }
+
+/// The document marked `/healthz` and `/metrics` as needing a token, which they never did:
+/// every path the server keeps open must say `security: []`, and every other operation
+/// inherits the bearer requirement.
+#[test]
+fn regression_the_openapi_said_health_and_metrics_need_a_token() {
+    let doc: Value = serde_yaml_ng::from_str(OPENAPI_YAML).expect("valid YAML");
+    assert_eq!(doc["security"][0]["bearer"], json!([]));
+    let open = fracfit_server::ALWAYS_OPEN;
+    for (path, ops) in doc["paths"].as_object().expect("paths") {
+        for (method, op) in ops.as_object().expect("operations") {
+            let says_open = op.get("security") == Some(&json!([]));
+            assert_eq!(
+                says_open,
+                open.contains(&path.as_str()),
+                "{method} {path}: security {:?}",
+                op.get("security")
+            );
+        }
+    }
+}

@@ -120,7 +120,14 @@ async fn multipart_file(
     {
         if field.name() == Some("file") {
             let name = field.file_name().map(str::to_string);
-            let bytes = field.bytes().await.map_err(|_| too_large(limit))?;
+            // Only a field past the limit is a 413; a broken form is the client's to fix.
+            let bytes = field.bytes().await.map_err(|e| {
+                if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
+                    too_large(limit)
+                } else {
+                    Problem::field("file", e.body_text())
+                }
+            })?;
             return Ok((bytes.to_vec(), name));
         }
     }

@@ -28,7 +28,7 @@ pub use jobs::{
     cancel_calibration, cancel_simulation, get_calibration, get_simulation, list_jobs,
     submit_calibration, submit_simulation,
 };
-pub use ops::{OPENAPI_YAML, healthz, metrics, not_found, openapi};
+pub use ops::{OPENAPI_YAML, healthz, method_not_allowed, metrics, not_found, openapi};
 pub use views::{ExperimentView, JobView};
 
 /// What the server accepts, set at start (flags and `FRACFIT_*` variables).

@@ -68,6 +68,19 @@ pub async fn openapi() -> Result<Response, Problem> {
     Ok(Json(doc).into_response())
 }
 
+/// A known path with a method it does not take: 405 as problem+json.
+pub async fn method_not_allowed(request: Request) -> Problem {
+    Problem::new(
+        StatusCode::METHOD_NOT_ALLOWED,
+        "method-not-allowed",
+        format!(
+            "{} is not a method of {}; see /v1/openapi.json",
+            request.method(),
+            request.uri().path()
+        ),
+    )
+}
+
 /// Fallback: 404 as problem+json.
 pub async fn not_found(request: Request) -> Problem {
     Problem::not_found(format!(

@@ -65,12 +65,18 @@ pub(crate) fn job_view(j: Job, with_result: bool) -> JobView {
         _ => None,
     };
     let own = path_of(j.kind, j.id);
+    let mut links = serde_json::json!({
+        "self": own,
+        "cancel": format!("{own}/cancel"),
+    });
+    // Only calibrations have an event stream (`/v1/calibrations/{id}/events`).
+    if j.kind == JobKind::Calibration
+        && let Some(map) = links.as_object_mut()
+    {
+        map.insert("events".into(), format!("{own}/events").into());
+    }
     JobView {
-        links: serde_json::json!({
-            "self": own,
-            "events": format!("{own}/events"),
-            "cancel": format!("{own}/cancel"),
-        }),
+        links,
         id: j.id,
         kind: j.kind,
         state: j.state,
