@@ -17,7 +17,8 @@
 //! - [`post`]: crack statistics and pictures of a finished run;
 //! - [`simulate`]: a forward run and its summary ([`peak`]: the peak of its curve); [`condensation`]: the cache of condensed
 //!   operators across runs; [`explicit`]: the explicit reference level;
-//!   ([`simulate`] and [`condensation`] are the runner, on top);
+//!   ([`simulate`] and [`condensation`] are the runner, on top, with [`summary`], what a
+//!   finished run reports);
 //! - [`validation`]: uniform axial compression (Tables 1–2), the cantilever (Tables 3–4) and the
 //!   contact properties of Table 5.
 
@@ -39,6 +40,7 @@ pub mod rng;
 pub mod scene;
 pub mod seb;
 pub mod simulate;
+pub mod summary;
 pub mod units;
 pub mod validation;
 

@@ -1,0 +1,410 @@
+//! Malformed requests: each gets the right 4xx problem+json naming the field, and nothing is
+//! stored.
+
+mod common;
+
+use axum::http::{Method, StatusCode, header};
+use fracfit_server::api::Limits;
+use serde_json::{Value, json};
+
+use common::*;
+
+/// One malformed request and what it must get.
+struct Bad {
+    method: Method,
+    uri: String,
+    content_type: &'static str,
+    body: Vec<u8>,
+    status: StatusCode,
+    /// The field the problem must name (`errors[0].field`), if any.
+    field: Option<&'static str>,
+}
+
+fn bad(
+    method: Method,
+    uri: &str,
+    content_type: &'static str,
+    body: impl Into<Vec<u8>>,
+    status: u16,
+    field: Option<&'static str>,
+) -> Bad {
+    Bad {
+        method,
+        uri: uri.to_string(),
+        content_type,
+        body: body.into(),
+        status: StatusCode::from_u16(status).expect("status"),
+        field,
+    }
+}
+
+fn calibration_case(id: i64, extra: Value) -> Vec<u8> {
+    let mut body = json!({"experiment_id": id, "scene": "dct_homogeneous"});
+    if let (Some(b), Some(e)) = (body.as_object_mut(), extra.as_object()) {
+        for (k, v) in e {
+            b.insert(k.clone(), v.clone());
+        }
+    }
+    body.to_string().into_bytes()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn malformed_requests_get_the_right_4xx_problem_and_change_nothing() {
+    let limits = Limits {
+        max_body_bytes: 64 * 1024,
+        ..Default::default()
+    };
+    let (service, app) = serve_at(&db_path(), 1, limits).await;
+    let id = upload_synthetic(&app).await;
+    let done = post_json(
+        &app,
+        "/v1/simulations",
+        json!({"scene": "seb_gregoire2013", "set": ["packing.radius_mm=1.0"]}),
+    )
+    .await;
+    let sim = done.body["id"].as_i64().expect("id");
+    wait_for(
+        &app,
+        &format!("/v1/simulations/{sim}"),
+        state_is("succeeded"),
+    )
+    .await;
+    let csv = |rows: &str| format!("CMOD (mm),Force (kN)\n{rows}").into_bytes();
+    // 30 rows with one bad cell at row `at`.
+    let with_bad_cell = |at: usize, cell: &str| -> String {
+        (0..30)
+            .map(|i| {
+                let f = if i == at {
+                    cell.to_string()
+                } else {
+                    i.to_string()
+                };
+                format!("{},{f}\n", i as f64 * 0.01)
+            })
+            .collect()
+    };
+    let (many, word) = (with_bad_cell(8, "NaN"), with_bad_cell(3, "abc"));
+    let (post, get_) = (Method::POST, Method::GET);
+    let cal = "/v1/calibrations";
+    let cases = vec![
+        bad(
+            post.clone(),
+            "/v1/experiments",
+            "text/csv",
+            csv(&many),
+            422,
+            Some("Force (kN)"),
+        ),
+        bad(
+            post.clone(),
+            "/v1/experiments",
+            "text/csv",
+            csv(&word),
+            422,
+            Some("Force (kN)"),
+        ),
+        bad(
+            post.clone(),
+            "/v1/experiments",
+            "text/csv",
+            csv("0,0\n0.1,1\n"),
+            422,
+            Some("body"),
+        ),
+        bad(
+            post.clone(),
+            "/v1/experiments",
+            "text/csv",
+            b"x,y\n1,2\n".to_vec(),
+            422,
+            Some("body"),
+        ),
+        bad(
+            post.clone(),
+            "/v1/experiments",
+            "image/png",
+            csv(&many),
+            415,
+            Some("Content-Type"),
+        ),
+        bad(
+            post.clone(),
+            "/v1/experiments",
+            "application/json",
+            b"{\"cmod_mm\": [1, 2]}".to_vec(),
+            422,
+            Some("force_n"),
+        ),
+        bad(
+            post.clone(),
+            "/v1/experiments",
+            "text/csv",
+            vec![0xff, 0xfe, 0x00, 0x41],
+            422,
+            Some("body"),
+        ),
+        bad(
+            post.clone(),
+            "/v1/experiments?force_unit=tonnes",
+            "text/csv",
+            csv(&many),
+            422,
+            Some("force_unit"),
+        ),
+        bad(
+            post.clone(),
+            "/v1/experiments?colour=red",
+            "text/csv",
+            csv(&many),
+            422,
+            Some("query"),
+        ),
+        bad(
+            post.clone(),
+            "/v1/experiments",
+            "text/csv",
+            vec![b'0'; 100 * 1024],
+            413,
+            None,
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "text/plain",
+            calibration_case(id, json!({})),
+            415,
+            Some("Content-Type"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            b"{not json".to_vec(),
+            422,
+            None,
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            vec![b' '; 100 * 1024],
+            413,
+            None,
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            calibration_case(id, json!({"set": ["material.poisson_ratio=0.3"]})),
+            422,
+            Some("scene.material.poisson_ratio"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            calibration_case(999, json!({})),
+            422,
+            Some("experiment_id"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            calibration_case(id, json!({"scene": "no_such_scene"})),
+            422,
+            Some("scene"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            calibration_case(id, json!({"fit": ["toughness"]})),
+            422,
+            Some("fit"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            calibration_case(id, json!({"solver": "genetic"})),
+            422,
+            Some("solver"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            calibration_case(id, json!({"max_evals": 0})),
+            422,
+            Some("max_evals"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            calibration_case(id, json!({"set": ["packing.radius_mm=0.1"]})),
+            422,
+            Some("scene.packing.radius_mm"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            calibration_case(id, json!({"colour": "red"})),
+            422,
+            Some("colour"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            calibration_case(
+                id,
+                json!({"bounds": {"strength_mpa": {"lower": 5.0, "upper": 6.0}}}),
+            ),
+            422,
+            Some("bounds.strength_mpa.initial"),
+        ),
+        bad(
+            post.clone(),
+            "/v1/simulations",
+            "application/json",
+            b"{}".to_vec(),
+            422,
+            Some("scene"),
+        ),
+        bad(
+            post.clone(),
+            "/v1/simulations",
+            "application/json",
+            json!({
+                "scene": "dct_heterogeneous_case2",
+                "set": ["microstructure.generated=null", "microstructure.image={\"path\": \"/etc/passwd\"}"]
+            })
+            .to_string()
+            .into_bytes(),
+            422,
+            Some("scene.microstructure.image.path"),
+        ),
+        bad(
+            post.clone(),
+            "/v1/calibrations/77/cancel",
+            "application/json",
+            Vec::new(),
+            404,
+            None,
+        ),
+        bad(
+            get_.clone(),
+            "/v1/calibrations/abc",
+            "application/json",
+            Vec::new(),
+            422,
+            Some("id"),
+        ),
+        bad(
+            get_.clone(),
+            "/v1/calibrations/77",
+            "application/json",
+            Vec::new(),
+            404,
+            None,
+        ),
+        bad(
+            get_.clone(),
+            &format!("/v1/calibrations/{sim}"),
+            "application/json",
+            Vec::new(),
+            404,
+            None,
+        ),
+        bad(
+            get_.clone(),
+            "/v1/experiments/77",
+            "application/json",
+            Vec::new(),
+            404,
+            None,
+        ),
+        bad(
+            get_.clone(),
+            "/v1/nothing",
+            "application/json",
+            Vec::new(),
+            404,
+            None,
+        ),
+        bad(
+            get_.clone(),
+            "/v1/jobs?state=finished",
+            "application/json",
+            Vec::new(),
+            422,
+            Some("state"),
+        ),
+        bad(
+            get_.clone(),
+            "/v1/jobs?page_size=0",
+            "application/json",
+            Vec::new(),
+            422,
+            Some("page_size"),
+        ),
+        bad(
+            get_.clone(),
+            "/v1/jobs?page_token=xyz",
+            "application/json",
+            Vec::new(),
+            422,
+            Some("page_token"),
+        ),
+    ];
+    assert!(cases.len() >= 20);
+    for case in cases {
+        let before = service.state.store.table_counts().await.expect("counts");
+        let r = call(
+            &app,
+            case.method.clone(),
+            &case.uri,
+            case.content_type,
+            case.body,
+        )
+        .await;
+        let label = format!("{} {}", case.method, case.uri);
+        assert_eq!(r.status, case.status, "{label}: {}", r.text);
+        assert_eq!(
+            r.headers[header::CONTENT_TYPE],
+            "application/problem+json",
+            "{label}"
+        );
+        assert_eq!(r.body["status"], case.status.as_u16(), "{label}");
+        assert!(
+            r.body["detail"].as_str().is_some_and(|d| !d.is_empty()),
+            "{label}"
+        );
+        if let Some(field) = case.field {
+            assert_eq!(r.body["errors"][0]["field"], field, "{label}: {}", r.text);
+        }
+        let after = service.state.store.table_counts().await.expect("counts");
+        assert_eq!(before, after, "{label} changed the database");
+    }
+    let long_key = "k".repeat(201);
+    let auth = format!("Bearer {TOKEN}");
+    let r = call_with(
+        &app,
+        Method::POST,
+        "/v1/simulations",
+        &[
+            ("content-type", "application/json"),
+            ("authorization", &auth),
+            ("idempotency-key", &long_key),
+        ],
+        json!({"scene": "seb_gregoire2013"})
+            .to_string()
+            .into_bytes(),
+    )
+    .await;
+    assert_eq!(r.body["errors"][0]["field"], "Idempotency-Key");
+    service.stop().await;
+}

@@ -1,0 +1,170 @@
+//! Defects a review of the service found, each with its regression test.
+
+mod common;
+
+use axum::http::{Method, StatusCode, header};
+use fracfit_server::api::Limits;
+use serde_json::json;
+
+use common::*;
+
+/// Two identical uploads at once: the store checked for the hash and then inserted, so the
+/// second insert hit the unique index and got a 500. Now one row is stored and both get it.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn regression_identical_concurrent_uploads_got_a_500() {
+    let (service, app) = serve(0).await;
+    let body = example("dct_synthetic_lab.tsv");
+    let uploads = (0..8).map(|_| {
+        let (app, body) = (app.clone(), body.clone());
+        tokio::spawn(async move {
+            call(
+                &app,
+                Method::POST,
+                "/v1/experiments?name=twin",
+                "text/csv",
+                body,
+            )
+            .await
+        })
+    });
+    let mut ids = Vec::new();
+    for u in uploads {
+        let r = u.await.expect("task");
+        assert!(r.status.is_success(), "{} {}", r.status, r.text);
+        ids.push(r.body["id"].as_i64().expect("an id"));
+    }
+    ids.dedup();
+    assert_eq!(ids.len(), 1, "one experiment for one file: {ids:?}");
+    let [experiments, ..] = service.state.store.table_counts().await.expect("counts");
+    assert_eq!(experiments, 1);
+    service.stop().await;
+}
+
+/// Concurrent submissions with one Idempotency-Key queue one job and all get it; a retry
+/// after the queue filled gets its job too, not a 503.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn regression_concurrent_submissions_with_one_idempotency_key_got_a_500() {
+    let limits = Limits {
+        max_queued: 2,
+        ..Limits::default()
+    };
+    let (service, app) = serve_at(&db_path(), 1, limits).await;
+    // A long calibration takes the only worker, so what comes next stays queued.
+    let experiment = upload_synthetic(&app).await;
+    let long = json!({
+        "experiment_id": experiment, "scene": "dct_homogeneous", "set": ["packing.radius_mm=1.0"],
+        "solver": "nelder-mead", "max_evals": 2000,
+    });
+    let busy = post_json(&app, "/v1/calibrations", long).await;
+    let busy = busy.body["id"].as_i64().expect("id");
+    wait_for(
+        &app,
+        &format!("/v1/calibrations/{busy}"),
+        state_is("running"),
+    )
+    .await;
+    let sim = json!({"scene": "seb_gregoire2013", "set": ["packing.radius_mm=1.0"]})
+        .to_string()
+        .into_bytes();
+    let auth = format!("Bearer {TOKEN}");
+    let submit = |key: &'static str| {
+        let (app, sim, auth) = (app.clone(), sim.clone(), auth.clone());
+        tokio::spawn(async move {
+            let headers = [
+                ("content-type", "application/json"),
+                ("idempotency-key", key),
+                ("authorization", auth.as_str()),
+            ];
+            call_with(&app, Method::POST, "/v1/simulations", &headers, sim).await
+        })
+    };
+    let mut ids = Vec::new();
+    for task in (0..6).map(|_| submit("lab-7")).collect::<Vec<_>>() {
+        let r = task.await.expect("task");
+        assert_eq!(r.status, StatusCode::ACCEPTED, "{}", r.text);
+        ids.push(r.body["id"].as_i64().expect("an id"));
+    }
+    ids.dedup();
+    assert_eq!(ids.len(), 1, "one job for one key: {ids:?}");
+    // One more fills the queue (room for two); the next is refused.
+    let other = submit("lab-8").await.expect("task");
+    assert_eq!(other.status, StatusCode::ACCEPTED, "{}", other.text);
+    let refused = submit("lab-9").await.expect("task");
+    assert_eq!(
+        refused.status,
+        StatusCode::SERVICE_UNAVAILABLE,
+        "{}",
+        refused.text
+    );
+    let retry = submit("lab-7").await.expect("task");
+    assert_eq!(retry.status, StatusCode::ACCEPTED, "{}", retry.text);
+    assert_eq!(retry.body["id"].as_i64(), Some(ids[0]));
+    post_json(&app, &format!("/v1/calibrations/{busy}/cancel"), json!({})).await;
+    wait_for(
+        &app,
+        &format!("/v1/calibrations/{busy}"),
+        state_is("cancelled"),
+    )
+    .await;
+    service.stop().await;
+}
+
+/// `GET /v1/calibrations` (a real path, a wrong method) got an empty 405; a simulation's
+/// `links.events` pointed to `/v1/simulations/{id}/events`, which does not exist.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn regression_a_wrong_method_got_an_empty_405_and_simulations_linked_no_stream() {
+    let (service, app) = serve(1).await;
+    let r = get(&app, "/v1/calibrations").await;
+    assert_eq!(r.status, StatusCode::METHOD_NOT_ALLOWED, "{}", r.text);
+    assert_eq!(
+        r.headers
+            .get(header::CONTENT_TYPE)
+            .and_then(|v| v.to_str().ok()),
+        Some("application/problem+json")
+    );
+    assert_eq!(r.body["status"], 405, "{}", r.text);
+    let sim = post_json(
+        &app,
+        "/v1/simulations",
+        json!({"scene": "seb_gregoire2013", "set": ["packing.radius_mm=1.0"]}),
+    )
+    .await;
+    assert_eq!(sim.status, StatusCode::ACCEPTED, "{}", sim.text);
+    assert!(sim.body["links"]["events"].is_null(), "{}", sim.text);
+    assert!(sim.body["links"]["self"].is_string());
+    let experiment = upload_synthetic(&app).await;
+    let cal = post_json(&app, "/v1/calibrations", coarse_calibration(experiment)).await;
+    let id = cal.body["id"].as_i64().expect("id");
+    assert_eq!(
+        cal.body["links"]["events"],
+        format!("/v1/calibrations/{id}/events")
+    );
+    let cancel = post_json(&app, &format!("/v1/calibrations/{id}/cancel"), json!({})).await;
+    assert_eq!(cancel.status, StatusCode::ACCEPTED);
+    service.stop().await;
+}
+
+/// Every multipart error became a 413, so a truncated form read as "too large".
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn regression_a_broken_multipart_form_was_called_too_large() {
+    let (service, app) = serve(1).await;
+    let before = service.state.store.table_counts().await.expect("counts");
+    // The file part never ends: no closing boundary.
+    let body = b"--XYZ\r\nContent-Disposition: form-data; name=\"file\"; filename=\"a.csv\"\r\n\
+                 Content-Type: text/csv\r\n\r\nCMOD (mm),Force (kN)\r\n0.0,0.0\r\n0.01,1.0"
+        .to_vec();
+    let r = call(
+        &app,
+        Method::POST,
+        "/v1/experiments",
+        "multipart/form-data; boundary=XYZ",
+        body,
+    )
+    .await;
+    assert!(r.status.is_client_error(), "{} {}", r.status, r.text);
+    assert_ne!(r.status, StatusCode::PAYLOAD_TOO_LARGE, "{}", r.text);
+    assert_eq!(r.body["errors"][0]["field"], "file", "{}", r.text);
+    let after = service.state.store.table_counts().await.expect("counts");
+    assert_eq!(before, after, "nothing stored");
+    service.stop().await;
+}
