@@ -65,6 +65,16 @@ impl SceneRef {
         }
     }
 
+    /// The scene as it will run, before overrides: an example's name replaced by the
+    /// example's JSON (the store keeps this, so the history says what ran after an upgrade
+    /// changed the bundled examples).
+    pub fn pinned(&self) -> Result<serde_json::Value, Problem> {
+        match self {
+            Self::Example(_) => serde_json::from_str(&self.text()?).map_err(Problem::internal),
+            Self::Inline(v) => Ok(v.clone()),
+        }
+    }
+
     /// The parsed scene with overrides, within a particle budget.
     pub fn resolve(&self, set: &[String], max_particles: f64) -> Result<Scene, Problem> {
         let scene = Scene::parse(&self.text()?, set)?;

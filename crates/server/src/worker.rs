@@ -14,7 +14,7 @@ use fracfit_specimen::simulate::{StepProgress, simulate};
 use fracfit_store::{Job, JobKind, JobOutcome, ProgressEvent, Store};
 use tokio::runtime::Handle;
 
-use crate::specs::{CalibrationRequest, SimulationRequest};
+use crate::specs::{CalibrationRequest, SceneRef, SimulationRequest};
 
 /// Shared between the API and the workers.
 #[derive(Debug, Default)]
@@ -174,10 +174,15 @@ fn run(store: &Store, pool: &Pool, handle: &Handle, job: &Job) {
 }
 
 fn calibration(store: &Store, handle: &Handle, job: &Job, cancel: &Arc<AtomicBool>) -> Outcome {
-    let request: CalibrationRequest = match serde_json::from_value(job.spec.clone()) {
+    let mut request: CalibrationRequest = match serde_json::from_value(job.spec.clone()) {
         Ok(r) => r,
         Err(e) => return Outcome::Failed(format!("stored request does not parse: {e}")),
     };
+    match stored_scene(store, handle, job) {
+        Ok(Some(scene)) => request.scene = scene,
+        Ok(None) => {}
+        Err(why) => return Outcome::Failed(why),
+    }
     // Limits were checked when the job was accepted.
     let plan = match request.plan(f64::INFINITY) {
         Ok(p) => p,
@@ -250,10 +255,15 @@ fn calibration(store: &Store, handle: &Handle, job: &Job, cancel: &Arc<AtomicBoo
 }
 
 fn simulation(store: &Store, handle: &Handle, job: &Job) -> Outcome {
-    let request: SimulationRequest = match serde_json::from_value(job.spec.clone()) {
+    let mut request: SimulationRequest = match serde_json::from_value(job.spec.clone()) {
         Ok(r) => r,
         Err(e) => return Outcome::Failed(format!("stored request does not parse: {e}")),
     };
+    match stored_scene(store, handle, job) {
+        Ok(Some(scene)) => request.scene = scene,
+        Ok(None) => {}
+        Err(why) => return Outcome::Failed(why),
+    }
     let scene = match request.scene.resolve(&request.set, f64::INFINITY) {
         Ok(s) => s,
         Err(p) => return Outcome::Failed(p.detail),
@@ -286,6 +296,19 @@ fn simulation(store: &Store, handle: &Handle, job: &Job) -> Outcome {
             Err(why) => Outcome::Failed(why),
         },
         Err(e) => Outcome::Failed(e.to_string()),
+    }
+}
+
+/// The scene stored with the job (what was pinned at submission), if it has one: the job
+/// runs that, not whatever an example's name means now.
+fn stored_scene(store: &Store, handle: &Handle, job: &Job) -> Result<Option<SceneRef>, String> {
+    let Some(id) = job.scene_id else {
+        return Ok(None);
+    };
+    match handle.block_on(store.scene(id)) {
+        Ok(Some(scene)) => Ok(Some(SceneRef::Inline(scene))),
+        Ok(None) => Err(format!("the job's scene {id} is not in the store")),
+        Err(e) => Err(e.to_string()),
     }
 }
 

@@ -168,3 +168,63 @@ async fn regression_a_broken_multipart_form_was_called_too_large() {
     assert_eq!(before, after, "nothing stored");
     service.stop().await;
 }
+
+/// A job naming a bundled example stored only the name, so after an upgrade that changed the
+/// example the history misstated what ran. The store now keeps the example's JSON with the
+/// job, and the worker runs that.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn regression_a_job_naming_an_example_stored_only_the_name() {
+    let (service, app) = serve(1).await;
+    let store = service.state.store.clone();
+    let r = post_json(
+        &app,
+        "/v1/simulations",
+        json!({"scene": "seb_gregoire2013", "set": ["packing.radius_mm=1.0"]}),
+    )
+    .await;
+    assert_eq!(r.status, StatusCode::ACCEPTED, "{}", r.text);
+    let id = r.body["id"].as_i64().expect("id");
+    let job = store.job(id).await.expect("store").expect("the job");
+    let stored = store
+        .scene(job.scene_id.expect("a stored scene"))
+        .await
+        .expect("store")
+        .expect("the scene row");
+    let file: serde_json::Value =
+        serde_json::from_slice(&example("seb_gregoire2013.json")).expect("example JSON");
+    assert_eq!(stored, file, "the example's JSON is kept, not its name");
+    assert_eq!(
+        job.spec["scene"], "seb_gregoire2013",
+        "the request stays as sent"
+    );
+    // As after an upgrade: the stored scene differs from today's example (R = 1.25 mm where
+    // the example has 0.35 mm); the job runs the stored one.
+    let mut old = file.clone();
+    old["packing"]["radius_mm"] = json!(1.25);
+    let old_id = store.insert_scene(&old).await.expect("scene");
+    let spec = json!({"scene": "seb_gregoire2013", "set": []});
+    let (queued, _) = store
+        .enqueue(fracfit_store::NewJob {
+            kind: fracfit_store::JobKind::Simulation,
+            experiment_id: None,
+            scene_id: Some(old_id),
+            spec: &spec,
+            idempotency_key: None,
+            max_attempts: 3,
+        })
+        .await
+        .expect("queued");
+    service.state.workers.kick();
+    let done = wait_for(
+        &app,
+        &format!("/v1/simulations/{}", queued.id),
+        state_is("succeeded"),
+    )
+    .await;
+    let radius = done["result"]["radius_mm"].as_f64().expect("radius");
+    assert!(
+        (radius - 1.25).abs() < 0.1,
+        "ran R = {radius} mm, not the stored 1.25 mm"
+    );
+    service.stop().await;
+}

@@ -96,14 +96,9 @@ pub async fn submit_calibration(
             format!("experiment {} does not exist", request.experiment_id),
         ));
     }
-    submit(
-        &app,
-        &headers,
-        JobKind::Calibration,
-        Some(request.experiment_id),
-        &request,
-    )
-    .await
+    let scene = request.scene.pinned()?;
+    let job = (JobKind::Calibration, Some(request.experiment_id), scene);
+    submit(&app, &headers, job, &request).await
 }
 
 /// `POST /v1/simulations`.
@@ -116,14 +111,16 @@ pub async fn submit_simulation(
     request
         .scene
         .resolve(&request.set, app.limits.max_particles)?;
-    submit(&app, &headers, JobKind::Simulation, None, &request).await
+    let scene = request.scene.pinned()?;
+    submit(&app, &headers, (JobKind::Simulation, None, scene), &request).await
 }
 
+/// Queues a job: its kind, experiment and the scene it runs (pinned: an example's JSON, not
+/// its name), with the request as submitted.
 async fn submit<T: Serialize>(
     app: &AppState,
     headers: &HeaderMap,
-    kind: JobKind,
-    experiment_id: Option<i64>,
+    (kind, experiment_id, scene): (JobKind, Option<i64>, serde_json::Value),
     request: &T,
 ) -> Result<Response, Problem> {
     let key = idempotency_key(headers)?;
@@ -135,10 +132,7 @@ async fn submit<T: Serialize>(
     }
     queue_has_room(&app.store, app.limits.max_queued).await?;
     let spec = serde_json::to_value(request).map_err(Problem::internal)?;
-    let scene_id = match spec.get("scene") {
-        Some(s) => Some(app.store.insert_scene(s).await?),
-        None => None,
-    };
+    let scene_id = Some(app.store.insert_scene(&scene).await?);
     let (job, created) = app
         .store
         .enqueue(NewJob {
