@@ -146,35 +146,11 @@ async fn dashboard_uploads_calibrates_plots_and_cancels_in_a_real_browser() {
     let service = Service::start(&dir.join("fracfit.db"), 1)
         .await
         .expect("service");
-    service
-        .state
-        .store
-        .add_token("browser", "dashboard-token")
-        .await
-        .expect("token");
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
-        .await
-        .expect("bind");
-    let base = format!("http://{}", listener.local_addr().expect("addr"));
-    let app = router(service.state.clone());
-    tokio::spawn(async move { axum::serve(listener, app).await });
+    let base = listen(&service, "dashboard-token").await;
 
     let port = free_port();
     let _driver = chromedriver(port);
-    let mut caps = serde_json::Map::new();
-    caps.insert(
-        "goog:chromeOptions".into(),
-        json!({
-            "binary": "/usr/bin/chromium",
-            "args": ["--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1300,1100"],
-        }),
-    );
-    caps.insert("goog:loggingPrefs".into(), json!({"browser": "ALL"}));
-    let c = ClientBuilder::new(hyper_util::client::legacy::connect::HttpConnector::new())
-        .capabilities(caps)
-        .connect(&format!("http://127.0.0.1:{port}"))
-        .await
-        .expect("a WebDriver session");
+    let c = browser(port).await;
 
     // A bad file: the server's field error shows next to the form.
     let bad = dir.join("bad.csv");
@@ -314,4 +290,108 @@ async fn dashboard_uploads_calibrates_plots_and_cancels_in_a_real_browser() {
     );
     c.close().await.expect("close session");
     service.stop().await;
+}
+
+/// A headless Chromium session through a chromedriver on `port`.
+async fn browser(port: u16) -> Client {
+    let mut caps = serde_json::Map::new();
+    caps.insert(
+        "goog:chromeOptions".into(),
+        json!({
+            "binary": "/usr/bin/chromium",
+            "args": ["--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1300,1100"],
+        }),
+    );
+    caps.insert("goog:loggingPrefs".into(), json!({"browser": "ALL"}));
+    ClientBuilder::new(hyper_util::client::legacy::connect::HttpConnector::new())
+        .capabilities(caps)
+        .connect(&format!("http://127.0.0.1:{port}"))
+        .await
+        .expect("a WebDriver session")
+}
+
+/// Under `--private-reads` the job page's live progress used an EventSource, which cannot
+/// send the token: the stream was refused and the cost plot stayed empty without a word.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn regression_live_progress_failed_silently_under_private_reads() {
+    let dir = std::env::temp_dir().join(format!("fracfit-private-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let limits = fracfit_server::api::Limits {
+        public_reads: false,
+        ..Default::default()
+    };
+    let service = Service::start_with(&dir.join("fracfit.db"), 1, limits)
+        .await
+        .expect("service");
+    let base = listen(&service, "private-token").await;
+    let port = free_port();
+    let _driver = chromedriver(port);
+    let c = browser(port).await;
+    // The upload page reads nothing, so nothing is refused before the token is set.
+    open(&c, &format!("{base}/#/upload")).await;
+    // The token in the page's storage, an experiment and a calibration through the API.
+    let curve = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/dct_synthetic_lab.tsv"
+    ))
+    .expect("example curve");
+    let submit = r#"
+        const [curve] = arguments;
+        localStorage.setItem("fracfit-token", "private-token");
+        const auth = {"authorization": "Bearer private-token"};
+        return fetch("/v1/experiments?name=lab", {method: "POST",
+                headers: Object.assign({"content-type": "text/csv"}, auth), body: curve})
+            .then(r => r.json())
+            .then(e => fetch("/v1/calibrations", {method: "POST",
+                headers: Object.assign({"content-type": "application/json"}, auth),
+                body: JSON.stringify({experiment_id: e.id, scene: "dct_homogeneous",
+                                      set: ["packing.radius_mm=1.5"]})}))
+            .then(r => r.json()).then(j => j.id);
+    "#;
+    let id = c
+        .execute(submit, vec![json!(curve)])
+        .await
+        .expect("submit")
+        .as_i64()
+        .expect("a job id");
+    open(&c, &format!("{base}/#/jobs/calibration/{id}")).await;
+    wait_text(&c, "#job-state", |t| t == "succeeded").await;
+    // The progress events reached the page: one point of the cost plot per iteration.
+    let start = Instant::now();
+    let costs = loop {
+        let n = c
+            .execute("return window.costs.length;", vec![])
+            .await
+            .expect("costs")
+            .as_u64()
+            .unwrap_or(0);
+        if n >= 2 || start.elapsed() > Duration::from_secs(30) {
+            break n;
+        }
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    };
+    assert!(costs >= 2, "{costs} progress events reached the page");
+    assert_eq!(text_of(&c, "#job-error").await, "", "no error shown");
+    let severe = severe_console_entries(&c).await;
+    assert!(severe.is_empty(), "console errors: {severe:?}");
+    c.close().await.expect("close session");
+    service.stop().await;
+}
+
+/// Gives the service an API token and serves it on a bound local port; returns its base URL.
+async fn listen(service: &Service, token: &str) -> String {
+    service
+        .state
+        .store
+        .add_token("browser", token)
+        .await
+        .expect("token");
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
+        .await
+        .expect("bind");
+    let base = format!("http://{}", listener.local_addr().expect("addr"));
+    let app = router(service.state.clone());
+    tokio::spawn(async move { axum::serve(listener, app).await });
+    base
 }
