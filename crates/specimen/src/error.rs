@@ -101,18 +101,25 @@ impl From<DemError> for SimulateError {
     }
 }
 
-/// The field of a JSON document that failed to deserialise, from `serde_path_to_error`'s
-/// path: the path itself, or for a missing field the path to it (serde names the missing
-/// field only in its message, as `` missing field `name` ``).
-pub fn json_error_field(path: &str, message: &str) -> String {
-    let base = if path == "." { "" } else { path };
+/// The field and the reason of a JSON document that failed to deserialise, from
+/// `serde_path_to_error`: the path itself, or for a missing field the path to it (serde
+/// names the missing field only in its message, as `` missing field `name` ``); `whole`
+/// when the error is on the document itself.
+pub fn json_error_field<E: std::fmt::Display>(
+    e: serde_path_to_error::Error<E>,
+    whole: &str,
+) -> (String, String) {
+    let path = e.path().to_string();
+    let message = e.into_inner().to_string();
+    let base = if path == "." { "" } else { path.as_str() };
     let missing = message
         .strip_prefix("missing field `")
         .and_then(|rest| rest.split('`').next());
-    match (base, missing) {
+    let field = match (base, missing) {
         ("", Some(name)) => name.to_string(),
         (base, Some(name)) => format!("{base}.{name}"),
-        ("", None) => String::new(),
+        ("", None) => whole.to_string(),
         (base, None) => base.to_string(),
-    }
+    };
+    (field, message)
 }

@@ -68,17 +68,8 @@ fn json_request<T: serde::de::DeserializeOwned>(
     let body = body_bytes(body, app.limits.max_body_bytes)?;
     let mut json = serde_json::Deserializer::from_slice(&body);
     serde_path_to_error::deserialize(&mut json).map_err(|e| {
-        let path = e.path().to_string();
-        let msg = e.into_inner().to_string();
-        let field = json_error_field(&path, &msg);
-        Problem::field(
-            if field.is_empty() {
-                "body".into()
-            } else {
-                field
-            },
-            msg,
-        )
+        let (field, reason) = json_error_field(e, "body");
+        Problem::field(field, reason)
     })
 }
 

@@ -285,17 +285,8 @@ impl Scene {
             apply_override(&mut value, o)?;
         }
         let scene: Scene = serde_path_to_error::deserialize(value).map_err(|e| {
-            let path = e.path().to_string();
-            let reason = e.into_inner().to_string();
-            let field = json_error_field(&path, &reason);
-            SceneError::field(
-                if field.is_empty() {
-                    "scene".into()
-                } else {
-                    field
-                },
-                reason,
-            )
+            let (field, reason) = json_error_field(e, "scene");
+            SceneError::field(field, reason)
         })?;
         scene.validate()?;
         Ok(scene)
