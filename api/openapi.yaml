@@ -202,10 +202,12 @@ components:
         - { type: object }
     CalibrationRequest:
       type: object
-      required: [experiment_id, scene]
+      description: "Give experiment_id (one curve) or experiment_ids (replicate specimens of the scene: one joint fit, each curve's own fit, the spread and the outliers), not both"
+      required: [scene]
       additionalProperties: false
       properties:
-        experiment_id: { type: integer }
+        experiment_id: { type: [integer, 'null'], description: "The measured curve" }
+        experiment_ids: { type: array, items: { type: integer }, maxItems: 16, uniqueItems: true, default: [], description: "Replicate curves, fitted jointly and each alone" }
         scene: { $ref: '#/components/schemas/SceneRef' }
         set: { type: array, items: { type: string }, default: [], description: "Scene overrides, dotted.path=value" }
         fit: { type: array, items: { type: string, enum: [strength, fracture_energy, youngs_modulus, softening_shape] }, default: [strength, fracture_energy] }
@@ -238,8 +240,8 @@ components:
         duration_s: { type: [number, 'null'] }
         experiment_id: { type: [integer, 'null'] }
         cancel_requested: { type: boolean }
-        progress: { type: [object, 'null'], description: "Calibration: start, iteration, evaluations, best_cost, best_parameters, elapsed_s. Simulation: step, fraction, cmod_mm, force_n" }
-        result: { type: [object, 'null'], description: "Calibration: parameters {value, std_error, lower, upper}, correlation, rms_error_pct_of_peak, peak_force_error_pct, evaluations, wall_s, converged, warnings, curve_fit, curve_measured. Simulation: the forward-run summary (curve, energies, bonds_by_phase, phases for a heterogeneous scene, crack statistics: failed_by_phase, main crack length, tortuosity, branches, microcracks)" }
+        progress: { type: [object, 'null'], description: "Calibration: start, iteration, evaluations, best_cost, best_parameters, elapsed_s (and replicate, 0-based, during a replicate's own fit). Simulation: step, fraction, cmod_mm, force_n" }
+        result: { type: [object, 'null'], description: "Calibration: parameters {value, std_error, lower, upper}, correlation, rms_error_pct_of_peak, peak_force_error_pct, evaluations, wall_s, converged, warnings, curve_fit, curve_measured; with experiment_ids also replicates {curves [{index, label, parameters, rms_error_pct_of_peak, joint_rms_error_pct_of_peak, outlier, outlier_reasons, curve_measured, curve_fit}], spread {key: {mean, std_dev, cv_pct, min, max}}, outliers, outlier_rule}. Simulation: the forward-run summary (curve, energies, bonds_by_phase, phases for a heterogeneous scene, crack statistics: failed_by_phase, main crack length, tortuosity, branches, microcracks)" }
         error: { type: [string, 'null'] }
         spec: { type: object, description: The request as accepted }
         links: { type: object }

@@ -82,7 +82,14 @@ fn fit(truth: &Scene, measured: &MeasuredCurve, method: Method) -> Calibration {
         ..SolverConfig::default()
     };
     let quiet: ProgressSink = Arc::new(|_| {});
-    calibrate(&forward, space, measured, config, quiet).expect("calibration runs")
+    calibrate(
+        &forward,
+        space,
+        std::slice::from_ref(measured),
+        config,
+        quiet,
+    )
+    .expect("calibration runs")
 }
 
 /// Relative errors (%) of strength and Gf against the truth.
@@ -254,7 +261,14 @@ fn gregoire_envelope_calibration_converges_and_bilinear_softening_fits_it_better
             method: Method::Lm,
             ..SolverConfig::default()
         };
-        calibrate(&forward, space, &measured, config, Arc::new(|_| {})).expect("calibration")
+        calibrate(
+            &forward,
+            space,
+            std::slice::from_ref(&measured),
+            config,
+            Arc::new(|_| {}),
+        )
+        .expect("calibration")
     };
     let linear = run(&base, &[Param::Strength, Param::FractureEnergy]);
     let mut bilinear_scene = base;

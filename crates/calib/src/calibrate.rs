@@ -10,12 +10,15 @@ use argmin::core::{Error, Executor, KV, State};
 use serde::{Deserialize, Serialize};
 
 pub use crate::config::{FitOptions, MAX_TIME_BUDGET_S, Method, SolverConfig, time_budget};
-use crate::curve::{CurveSummary, MeasuredCurve};
+use crate::curve::MeasuredCurve;
 use crate::forward::Forward;
 use crate::lm::LevenbergMarquardt;
 use crate::objective::{Control, Log, Objective, Stop};
 use crate::params::Space;
-use crate::residuals::Residuals;
+use crate::replicates::{self, ReplicateFit, ReplicateReport};
+pub use crate::report::{Calibration, Correlation, Fitted, StartResult};
+use crate::report::{Figures, rms};
+use crate::residuals::Targets;
 use crate::simplex::Simplex;
 use crate::uncertainty::{Uncertainty, estimate};
 use crate::{CalibError, halton};
@@ -35,6 +38,9 @@ pub struct Progress {
     pub best_parameters: BTreeMap<String, f64>,
     /// Wall time so far (s).
     pub elapsed_s: f64,
+    /// With replicates: the replicate whose own fit this is (0-based); none for the joint fit.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub replicate: Option<usize>,
 }
 
 /// Where progress goes (the CLI prints it, the service stores it).
@@ -42,6 +48,7 @@ pub type ProgressSink = Arc<dyn Fn(&Progress) + Send + Sync>;
 
 struct ProgressObserver {
     start: usize,
+    replicate: Option<usize>,
     log: Arc<Mutex<Log>>,
     space: Space,
     control: Control,
@@ -63,87 +70,10 @@ impl<I: State> Observe<I> for ProgressObserver {
             best_cost,
             best_parameters,
             elapsed_s: self.control.started.elapsed().as_secs_f64(),
+            replicate: self.replicate,
         });
         Ok(())
     }
-}
-
-/// A fitted parameter.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Fitted {
-    /// Fitted value (unit in the key).
-    pub value: f64,
-    /// Standard error (sandwich), if the Jacobian allowed one.
-    pub std_error: Option<f64>,
-    /// Standard error from JᵀJ with one σ² (understates it under unequal noise).
-    pub std_error_jtj: Option<f64>,
-    /// Lower bound.
-    pub lower: f64,
-    /// Upper bound.
-    pub upper: f64,
-    /// Initial guess.
-    pub initial: f64,
-}
-
-/// Correlations of the fitted parameters.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Correlation {
-    /// Row and column order.
-    pub parameters: Vec<String>,
-    /// The matrix.
-    pub matrix: Vec<Vec<f64>>,
-}
-
-/// How one start ended.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct StartResult {
-    /// Where it started.
-    pub from: BTreeMap<String, f64>,
-    /// Best Σr² it reached.
-    pub best_cost: f64,
-    /// Why it ended.
-    pub termination: String,
-}
-
-/// The result of a calibration.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Calibration {
-    /// Fitted values by key (`strength_mpa`, `fracture_energy_j_m2`, …).
-    pub parameters: BTreeMap<String, Fitted>,
-    /// Correlation matrix (empty when the uncertainty could not be estimated).
-    pub correlation: Correlation,
-    /// RMS of the force residuals in % of the measured peak.
-    pub rms_error_pct_of_peak: f64,
-    /// Fitted peak minus measured peak, % of the measured peak.
-    pub peak_force_error_pct: f64,
-    /// Fitted ∫F dCMOD over measured, minus 1, % (the Gf error at equal ligament).
-    pub gf_error_pct: f64,
-    /// Best Σr².
-    pub cost: f64,
-    /// Forward runs.
-    pub evaluations: usize,
-    /// Forward runs that failed (counted at a penalty).
-    pub failed_evaluations: usize,
-    /// Wall time (s).
-    pub wall_s: f64,
-    /// Whether the optimiser met its tolerance (not a budget, cancellation or failure).
-    pub converged: bool,
-    /// Why it ended.
-    pub termination: String,
-    /// What to be careful about.
-    pub warnings: Vec<String>,
-    /// Each start.
-    pub starts: Vec<StartResult>,
-    /// The fitted curve `[[cmod_mm, force_n], …]`.
-    pub curve_fit: Vec<[f64; 2]>,
-    /// The measured (cleaned) curve.
-    pub curve_measured: Vec<[f64; 2]>,
-    /// Measured curve summary.
-    pub measured: CurveSummary,
-    /// Compared points.
-    pub residual_points: usize,
-    /// The configuration used.
-    pub config: SolverConfig,
 }
 
 /// What a calibration needs.
@@ -153,8 +83,10 @@ pub struct Calibrator<'a> {
     pub forward: &'a dyn Forward,
     /// Parameters.
     pub space: Space,
-    /// The measured curve.
-    pub measured: &'a MeasuredCurve,
+    /// The measured curves: one, or replicates of one scene fitted jointly.
+    pub measured: &'a [MeasuredCurve],
+    /// With replicates: the replicate whose own fit this is (progress says so).
+    pub replicate: Option<usize>,
     /// Configuration.
     pub config: SolverConfig,
 }
@@ -190,8 +122,80 @@ impl Calibrator<'_> {
     /// Runs the calibration. A stop (cancel, budget) ends it early with the best point so far;
     /// only a stop before any forward run succeeded is an error.
     pub fn run(&self, control: &Control, sink: ProgressSink) -> Result<Calibration, CalibError> {
+        if self.measured.is_empty() {
+            return Err(CalibError::field("data", "no measured curve was given"));
+        }
+        let mut result = self.fit(control, sink.clone())?;
+        if self.measured.len() > 1 {
+            let report = self.own_fits(&result, control, &sink)?;
+            for c in report.curves.iter().filter(|c| c.outlier) {
+                result.warnings.push(format!(
+                    "curve {} is an outlier ({}); the joint fit includes it",
+                    c.index + 1,
+                    c.outlier_reasons.join("; ")
+                ));
+            }
+            result.replicates = Some(report);
+            result.wall_s = control.started.elapsed().as_secs_f64();
+        }
+        Ok(result)
+    }
+
+    /// Each replicate fitted alone from the joint values, with the spread and outliers.
+    fn own_fits(
+        &self,
+        joint: &Calibration,
+        control: &Control,
+        sink: &ProgressSink,
+    ) -> Result<ReplicateReport, CalibError> {
+        let mut space = self.space.clone();
+        for s in &mut space.specs {
+            let margin = 1e-6 * (s.upper - s.lower);
+            s.initial = joint.parameters[s.param.key()]
+                .value
+                .clamp(s.lower + margin, s.upper - margin);
+        }
+        let targets = Targets::new(self.measured, self.config.residuals);
+        let ranges = targets.ranges();
+        let joint_r = targets.evaluate(&joint.curve_fit);
+        let mut fits = Vec::with_capacity(self.measured.len());
+        for (k, curve) in self.measured.iter().enumerate() {
+            let own = Calibrator {
+                forward: self.forward,
+                space: space.clone(),
+                measured: std::slice::from_ref(curve),
+                replicate: Some(k),
+                config: self.config,
+            };
+            let r = own.fit(&control.child(), sink.clone())?;
+            let points = targets.curves[k].cmod_mm.len();
+            let joint_rms = rms(&joint_r[ranges[k].start..ranges[k].start + points]);
+            fits.push(ReplicateFit {
+                index: k,
+                label: format!("curve {}", k + 1),
+                peak_force_n: targets.curves[k].peak_force_n,
+                parameters: r
+                    .parameters
+                    .iter()
+                    .map(|(k, p)| (k.clone(), p.value))
+                    .collect(),
+                rms_error_pct_of_peak: r.rms_error_pct_of_peak,
+                joint_rms_error_pct_of_peak: 100.0 * joint_rms,
+                evaluations: r.evaluations,
+                converged: r.converged,
+                outlier: false,
+                outlier_reasons: Vec::new(),
+                curve_measured: r.curve_measured,
+                curve_fit: r.curve_fit,
+            });
+        }
+        Ok(replicates::report(fits))
+    }
+
+    /// One fit of every curve together.
+    fn fit(&self, control: &Control, sink: ProgressSink) -> Result<Calibration, CalibError> {
         let started = Instant::now();
-        let residuals = Residuals::new(self.measured, self.config.residuals);
+        let residuals = Targets::new(self.measured, self.config.residuals);
         let log = Arc::new(Mutex::new(Log::default()));
         let mut starts = Vec::new();
         let mut last_jacobian: Option<(Vec<f64>, Vec<Vec<f64>>)> = None;
@@ -209,6 +213,7 @@ impl Calibrator<'_> {
             );
             let observer = ProgressObserver {
                 start: index,
+                replicate: self.replicate,
                 log: log.clone(),
                 space: self.space.clone(),
                 control: control.clone(),
@@ -330,15 +335,7 @@ impl Calibrator<'_> {
         if !f.ended.converged {
             warnings.push(format!("not converged: {}", f.ended.termination));
         }
-        let n_curve = f.residuals.cmod_mm.len();
-        let rms =
-            (best.residuals[..n_curve].iter().map(|r| r * r).sum::<f64>() / n_curve as f64).sqrt();
-        let peak_fit = best
-            .curve
-            .iter()
-            .filter(|p| p[0] <= f.residuals.final_cmod_mm)
-            .map(|p| p[1])
-            .fold(0.0, f64::max);
+        let figures = Figures::of(f.residuals, &best.residuals, &best.curve);
         Ok(Calibration {
             parameters,
             correlation: Correlation {
@@ -350,9 +347,9 @@ impl Calibrator<'_> {
                     .collect(),
                 matrix: uncertainty.map(|u| u.correlation).unwrap_or_default(),
             },
-            rms_error_pct_of_peak: 100.0 * rms,
-            peak_force_error_pct: 100.0 * (peak_fit / f.residuals.peak_force_n - 1.0),
-            gf_error_pct: 100.0 * (f.residuals.area_of(&best.curve) / f.residuals.area_n_mm - 1.0),
+            rms_error_pct_of_peak: figures.rms_pct,
+            peak_force_error_pct: figures.peak_pct,
+            gf_error_pct: figures.gf_pct,
             cost: best.cost,
             evaluations: f.control.evaluations(),
             failed_evaluations: failures,
@@ -362,8 +359,9 @@ impl Calibrator<'_> {
             warnings,
             starts: f.starts,
             curve_fit: best.curve,
-            curve_measured: self.measured.points(),
-            measured: self.measured.summary(),
+            curve_measured: self.measured[0].points(),
+            measured: self.measured[0].summary(),
+            replicates: None,
             residual_points: f.residuals.len(),
             config: self.config,
         })
@@ -373,7 +371,7 @@ impl Calibrator<'_> {
     fn jacobian_at(
         &self,
         control: &Control,
-        residuals: &Residuals,
+        residuals: &Targets,
         best: &crate::objective::Best,
     ) -> Option<Vec<Vec<f64>>> {
         let mut unlimited = control.clone();
@@ -445,7 +443,7 @@ impl Calibrator<'_> {
 
 struct FitEnd<'a> {
     control: &'a Control,
-    residuals: &'a Residuals,
+    residuals: &'a Targets,
     log: &'a Arc<Mutex<Log>>,
     starts: Vec<StartResult>,
     ended: Ended,
@@ -465,11 +463,12 @@ fn termination_of<I: State>(state: &I) -> Ended {
     }
 }
 
-/// Convenience: calibrate `forward` against `measured`, with a fresh control.
+/// Convenience: calibrate `forward` against `measured` (one curve, or replicates fitted
+/// jointly), with a fresh control.
 pub fn calibrate(
     forward: &dyn Forward,
     space: Space,
-    measured: &MeasuredCurve,
+    measured: &[MeasuredCurve],
     config: SolverConfig,
     sink: ProgressSink,
 ) -> Result<Calibration, CalibError> {
@@ -478,6 +477,7 @@ pub fn calibrate(
         forward,
         space,
         measured,
+        replicate: None,
         config,
     }
     .run(&control, sink)

@@ -3,7 +3,8 @@
 //! Stages: [`curve`] reads and cleans a lab file; [`residuals`] picks the compared points;
 //! [`params`] maps bounded parameters to unbounded ones; [`forward`] runs the scene;
 //! [`objective`] is what argmin minimises (with budgets and cancellation); [`simplex`] and
-//! [`lm`] are the two solvers; [`uncertainty`] gives standard errors; [`calibrate`] ties them
+//! [`lm`] are the two solvers; [`uncertainty`] gives standard errors; [`replicates`] reports
+//! replicate specimens; [`report`] holds the result; [`calibrate`] ties them
 //! together; [`twin`] makes synthetic "measured" curves for the regression tests.
 
 pub mod calibrate;
@@ -15,6 +16,8 @@ pub mod halton;
 pub mod lm;
 pub mod objective;
 pub mod params;
+pub mod replicates;
+pub mod report;
 pub mod residuals;
 pub mod simplex;
 pub mod twin;

@@ -11,7 +11,7 @@ use serde::Serialize;
 
 use crate::forward::Forward;
 use crate::params::Space;
-use crate::residuals::Residuals;
+use crate::residuals::Targets;
 
 /// Each residual of a failed forward run: large and finite (Nelder–Mead hangs on ∞).
 pub const PENALTY_RESIDUAL: f64 = 10.0;
@@ -74,6 +74,15 @@ impl Control {
         }
     }
 
+    /// A control for a further fit within this one: the same cancel flag, clock and budgets,
+    /// its own count of forward runs.
+    pub fn child(&self) -> Self {
+        Self {
+            evaluations: Arc::new(AtomicUsize::new(0)),
+            ..self.clone()
+        }
+    }
+
     /// Forward runs so far.
     pub fn evaluations(&self) -> usize {
         self.evaluations.load(Ordering::Relaxed)
@@ -113,7 +122,7 @@ pub struct Objective<'a> {
     /// The parameter space.
     pub space: &'a Space,
     /// The measured side.
-    pub residuals: &'a Residuals,
+    pub residuals: &'a Targets,
     /// Budgets and cancellation.
     pub control: Control,
     /// Shared log.
@@ -138,7 +147,7 @@ impl<'a> Objective<'a> {
     pub fn new(
         forward: &'a dyn Forward,
         space: &'a Space,
-        residuals: &'a Residuals,
+        residuals: &'a Targets,
         control: Control,
         log: Arc<Mutex<Log>>,
     ) -> Self {

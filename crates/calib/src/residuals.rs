@@ -126,6 +126,63 @@ impl Residuals {
     }
 }
 
+/// The measured side of a fit to one or more curves of one scene (replicate specimens):
+/// each curve's residuals in turn, against the same simulated curve, so every replicate
+/// weighs by its points, each over its own peak.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Targets {
+    /// One per measured curve, in the order given.
+    pub curves: Vec<Residuals>,
+}
+
+impl Targets {
+    /// The targets of `curves` (at least one; the caller checks).
+    pub fn new(curves: &[MeasuredCurve], options: ResidualOptions) -> Self {
+        Self {
+            curves: curves.iter().map(|c| Residuals::new(c, options)).collect(),
+        }
+    }
+
+    /// Length of the residual vector.
+    pub fn len(&self) -> usize {
+        self.curves.iter().map(Residuals::len).sum()
+    }
+
+    /// Whether there is nothing to compare.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Where each curve's residuals sit in the vector.
+    pub fn ranges(&self) -> Vec<std::ops::Range<usize>> {
+        let mut start = 0;
+        self.curves
+            .iter()
+            .map(|c| {
+                let r = start..start + c.len();
+                start = r.end;
+                r
+            })
+            .collect()
+    }
+
+    /// The residual vector of a simulated curve (–).
+    pub fn evaluate(&self, simulated: &[[f64; 2]]) -> Vec<f64> {
+        self.curves
+            .iter()
+            .flat_map(|c| c.evaluate(simulated))
+            .collect()
+    }
+
+    /// The last measured CMOD of any curve (mm): the simulation runs to here.
+    pub fn final_cmod_mm(&self) -> f64 {
+        self.curves
+            .iter()
+            .map(|c| c.final_cmod_mm)
+            .fold(0.0, f64::max)
+    }
+}
+
 fn nearest(sorted: &[f64], target: f64) -> usize {
     let k = sorted.partition_point(|&c| c < target);
     if k == 0 {

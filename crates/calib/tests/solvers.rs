@@ -75,7 +75,8 @@ fn run(
     Calibrator {
         forward,
         space: space(),
-        measured: target,
+        measured: std::slice::from_ref(target),
+        replicate: None,
         config,
     }
     .run(control, sink)

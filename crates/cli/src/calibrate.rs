@@ -1,5 +1,6 @@
-//! `fracfit calibrate --scene SCENE --data CURVE`: fit strength and fracture energy (and on
-//! request E and the softening shape) to a measured force–CMOD curve.
+//! `fracfit calibrate --scene SCENE --data CURVE [--data CURVE …]`: fit strength and
+//! fracture energy (and on request E and the softening shape) to a measured force–CMOD
+//! curve, or jointly to replicate specimens' curves with each one's own fit beside.
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -7,6 +8,7 @@ use std::sync::Arc;
 use anyhow::Context;
 use clap::Args;
 use fracfit_calib::defaults;
+use fracfit_calib::replicates::ReplicateReport;
 use fracfit_calib::{
     Calibration, ColumnChoice, FitOptions, ForceUnit, MeasuredCurve, Param, Progress, ProgressSink,
     ReadOptions, SceneForward, Space, calibrate,
@@ -21,9 +23,10 @@ pub struct CalibrateArgs {
     /// Scene file (JSON): specimen, packing, material (its values are the initial guess).
     #[arg(long)]
     pub scene: PathBuf,
-    /// Measured curve: CSV as lab machines write it, or JSON `{cmod_mm, force_n}`.
-    #[arg(long)]
-    pub data: PathBuf,
+    /// Measured curve: CSV as lab machines write it, or JSON `{cmod_mm, force_n}`. Repeat
+    /// it for replicate specimens of the scene: one joint fit, and each curve's own.
+    #[arg(long, required = true)]
+    pub data: Vec<PathBuf>,
     /// Override a scene field, e.g. `--set packing.radius_mm=1.0` (repeatable).
     #[arg(long = "set", value_name = "DOTTED.PATH=VALUE")]
     pub set: Vec<String>,
@@ -93,7 +96,11 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         force_unit,
         column: ColumnChoice::parse(&args.column),
     };
-    let measured = load_curve(&args.data, &options)?;
+    let measured = args
+        .data
+        .iter()
+        .map(|path| load_curve(path, &options))
+        .collect::<anyhow::Result<Vec<_>>>()?;
     let params = Param::parse_list(&args.fit)?;
     let space = Space::new(&scene, &params, &Default::default())?;
     let config = FitOptions {
@@ -107,28 +114,28 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         gf_weight: args.gf_weight,
     }
     .config()?;
-    let summary = measured.summary();
     if !args.quiet {
-        eprintln!(
-            "calibrate: {} points, peak {:.1} N at {:.4} mm, final CMOD {:.3} mm; force unit {}",
-            summary.points,
-            summary.peak_force_n,
-            summary.cmod_at_peak_mm,
-            summary.final_cmod_mm,
-            measured.source.force_unit
-        );
-        for w in &measured.source.warnings {
-            eprintln!("calibrate: warning: {w}");
+        for (path, curve) in args.data.iter().zip(&measured) {
+            describe(path, curve);
         }
     }
-    let forward = SceneForward::new(&scene, summary.final_cmod_mm);
+    let final_cmod_mm = measured
+        .iter()
+        .map(|c| c.summary().final_cmod_mm)
+        .fold(0.0, f64::max);
+    let forward = SceneForward::new(&scene, final_cmod_mm);
     let quiet = args.quiet;
     let sink: ProgressSink = Arc::new(move |p: &Progress| {
         if !quiet {
             eprintln!("{}", progress_line(p));
         }
     });
-    let result = calibrate(&forward, space, &measured, config, sink)?;
+    let mut result = calibrate(&forward, space, &measured, config, sink)?;
+    if let Some(r) = result.replicates.as_mut() {
+        for (fit, path) in r.curves.iter_mut().zip(&args.data) {
+            fit.label = path.display().to_string();
+        }
+    }
     if let Some(path) = &args.plot {
         std::fs::write(path, plot(&result))
             .with_context(|| format!("cannot write {}", path.display()))?;
@@ -141,14 +148,33 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+fn describe(path: &std::path::Path, measured: &MeasuredCurve) {
+    let summary = measured.summary();
+    eprintln!(
+        "calibrate: {}: {} points, peak {:.1} N at {:.4} mm, final CMOD {:.3} mm; force unit {}",
+        path.display(),
+        summary.points,
+        summary.peak_force_n,
+        summary.cmod_at_peak_mm,
+        summary.final_cmod_mm,
+        measured.source.force_unit
+    );
+    for w in &measured.source.warnings {
+        eprintln!("calibrate: warning: {w}");
+    }
+}
+
 fn progress_line(p: &Progress) -> String {
     let values: Vec<String> = p
         .best_parameters
         .iter()
         .map(|(k, v)| format!("{k} {v:.4}"))
         .collect();
+    let fit = p
+        .replicate
+        .map_or_else(|| "joint".to_string(), |k| format!("curve {}", k + 1));
     format!(
-        "calibrate: start {} iteration {:3}  runs {:3}  best Σr² {:.3e}  {}  {:.1} s",
+        "calibrate: {fit} start {} iteration {:3}  runs {:3}  best Σr² {:.3e}  {}  {:.1} s",
         p.start + 1,
         p.iteration,
         p.evaluations,
@@ -158,23 +184,48 @@ fn progress_line(p: &Progress) -> String {
     )
 }
 
+/// Measured curves in greys and muted hues, so the fitted curve's red stands out.
+const MEASURED_COLOURS: [&str; 6] = [
+    "#7f8c8d", "#2980b9", "#27ae60", "#8e44ad", "#d35400", "#16a085",
+];
+
 fn plot(r: &Calibration) -> String {
     let title = format!(
         "calibration — RMS {:.2}% of peak, {} runs, {:.1} s",
         r.rms_error_pct_of_peak, r.evaluations, r.wall_s
     );
-    let series = [
-        Series {
-            name: "measured",
-            points: &r.curve_measured,
-            colour: "#7f8c8d",
-        },
-        Series {
-            name: "fitted",
-            points: &r.curve_fit,
-            colour: "#c0392b",
-        },
-    ];
+    let measured: Vec<(String, &[[f64; 2]])> = match &r.replicates {
+        Some(rep) => rep
+            .curves
+            .iter()
+            .map(|c| {
+                (
+                    format!("measured: {}", c.label),
+                    c.curve_measured.as_slice(),
+                )
+            })
+            .collect(),
+        None => vec![("measured".to_string(), r.curve_measured.as_slice())],
+    };
+    let mut series: Vec<Series> = measured
+        .iter()
+        .enumerate()
+        .map(|(k, (name, points))| Series {
+            name,
+            points,
+            colour: MEASURED_COLOURS[k % MEASURED_COLOURS.len()],
+        })
+        .collect();
+    let fitted = if r.replicates.is_some() {
+        "joint fit"
+    } else {
+        "fitted"
+    };
+    series.push(Series {
+        name: fitted,
+        points: &r.curve_fit,
+        colour: "#c0392b",
+    });
     svg(&title, "CMOD (mm)", &series)
 }
 
@@ -220,7 +271,41 @@ fn print_table(r: &Calibration) {
     for (k, v) in rows {
         println!("{k:<30} {v}");
     }
+    if let Some(rep) = &r.replicates {
+        print_replicates(rep);
+    }
     for w in &r.warnings {
         println!("warning: {w}");
     }
+}
+
+fn print_replicates(rep: &ReplicateReport) {
+    println!("replicates (each curve's own fit; RMS in % of that curve's peak):");
+    for c in &rep.curves {
+        let values: Vec<String> = c
+            .parameters
+            .iter()
+            .map(|(k, v)| format!("{k} {v:.4}"))
+            .collect();
+        println!(
+            "  {:<28} {}  own RMS {:.3} %  joint RMS {:.3} %{}",
+            c.label,
+            values.join("  "),
+            c.rms_error_pct_of_peak,
+            c.joint_rms_error_pct_of_peak,
+            if c.outlier {
+                format!("  OUTLIER ({})", c.outlier_reasons.join("; "))
+            } else {
+                String::new()
+            }
+        );
+    }
+    println!("between-specimen spread of the own fits:");
+    for (k, s) in &rep.spread {
+        println!(
+            "  {k:<28} mean {:.4}  std dev {:.4}  CV {:.2} %  range {:.4}–{:.4}",
+            s.mean, s.std_dev, s.cv_pct, s.min, s.max
+        );
+    }
+    println!("outlier rule: {}", rep.outlier_rule);
 }

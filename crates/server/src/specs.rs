@@ -119,8 +119,12 @@ fn estimated_particles(scene: &Scene) -> f64 {
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct CalibrationRequest {
-    /// The measured curve.
-    pub experiment_id: i64,
+    /// The measured curve (or give `experiment_ids`).
+    #[serde(default)]
+    pub experiment_id: Option<i64>,
+    /// Replicate specimens' curves, fitted jointly and each alone (or give `experiment_id`).
+    #[serde(default)]
+    pub experiment_ids: Vec<i64>,
     /// The scene: an object, or an example's name.
     pub scene: SceneRef,
     /// Scene overrides (`dotted.path=value`).
@@ -189,9 +193,51 @@ pub struct CalibrationPlan {
     pub config: SolverConfig,
 }
 
+/// Most replicate curves in one calibration: each adds its own fit.
+pub const MAX_REPLICATES: usize = 16;
+
 impl CalibrationRequest {
-    /// Validates everything but the experiment's existence.
+    /// The measured curves: `experiment_id`, or every one of `experiment_ids` (exactly one of
+    /// the two, each id once), with the field that names each.
+    pub fn experiments(&self) -> Result<Vec<(String, i64)>, Problem> {
+        match (self.experiment_id, self.experiment_ids.is_empty()) {
+            (Some(id), true) => Ok(vec![("experiment_id".into(), id)]),
+            (Some(_), false) => Err(Problem::field(
+                "experiment_ids",
+                "give experiment_id (one curve) or experiment_ids (replicates), not both",
+            )),
+            (None, true) => Err(Problem::field(
+                "experiment_id",
+                "is required (or experiment_ids for replicates)",
+            )),
+            (None, false) => {
+                if self.experiment_ids.len() > MAX_REPLICATES {
+                    return Err(Problem::field(
+                        "experiment_ids",
+                        format!(
+                            "at most {MAX_REPLICATES} curves, got {}",
+                            self.experiment_ids.len()
+                        ),
+                    ));
+                }
+                let mut out = Vec::with_capacity(self.experiment_ids.len());
+                for (k, &id) in self.experiment_ids.iter().enumerate() {
+                    if self.experiment_ids[..k].contains(&id) {
+                        return Err(Problem::field(
+                            format!("experiment_ids[{k}]"),
+                            format!("experiment {id} is listed twice"),
+                        ));
+                    }
+                    out.push((format!("experiment_ids[{k}]"), id));
+                }
+                Ok(out)
+            }
+        }
+    }
+
+    /// Validates everything but the experiments' existence.
     pub fn plan(&self, max_particles: f64) -> Result<CalibrationPlan, Problem> {
+        self.experiments()?;
         let scene = self.scene.resolve(&self.set, max_particles)?;
         let params = Param::parse_list(&self.fit.join(","))?;
         let space = Space::new(&scene, &params, &self.bounds)?;

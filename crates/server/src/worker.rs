@@ -188,17 +188,22 @@ fn calibration(store: &Store, handle: &Handle, job: &Job, cancel: &Arc<AtomicBoo
         Ok(p) => p,
         Err(p) => return Outcome::Failed(p.detail),
     };
-    let curve: MeasuredCurve = match handle.block_on(store.experiment(request.experiment_id)) {
-        Ok(Some(e)) => match serde_json::from_value(e.curve) {
-            Ok(c) => c,
-            Err(e) => return Outcome::Failed(format!("stored curve does not parse: {e}")),
-        },
-        Ok(None) => {
-            return Outcome::Failed(format!("experiment {} is gone", request.experiment_id));
-        }
-        Err(e) => return Outcome::Failed(e.to_string()),
+    let experiments = match request.experiments() {
+        Ok(e) => e,
+        Err(p) => return Outcome::Failed(p.detail),
     };
-    let forward = SceneForward::new(&plan.scene, curve.summary().final_cmod_mm);
+    let mut curves = Vec::with_capacity(experiments.len());
+    for (_, id) in &experiments {
+        match stored_curve(store, handle, *id) {
+            Ok(c) => curves.push(c),
+            Err(why) => return Outcome::Failed(why),
+        }
+    }
+    let final_cmod_mm = curves
+        .iter()
+        .map(|c| c.summary().final_cmod_mm)
+        .fold(0.0, f64::max);
+    let forward = SceneForward::new(&plan.scene, final_cmod_mm);
     let budget = match fracfit_calib::calibrate::time_budget(plan.config.time_budget_s) {
         Ok(b) => b,
         Err(e) => return Outcome::Failed(e.to_string()),
@@ -228,11 +233,17 @@ fn calibration(store: &Store, handle: &Handle, job: &Job, cancel: &Arc<AtomicBoo
     let calibrator = Calibrator {
         forward: &forward,
         space: plan.space,
-        measured: &curve,
+        measured: &curves,
+        replicate: None,
         config: plan.config,
     };
     match calibrator.run(&control, sink) {
-        Ok(result) => {
+        Ok(mut result) => {
+            if let Some(r) = result.replicates.as_mut() {
+                for (fit, (_, id)) in r.curves.iter_mut().zip(&experiments) {
+                    fit.label = format!("experiment {id}");
+                }
+            }
             let mut value = match to_json("the calibration", &result) {
                 Ok(v) => v,
                 Err(why) => return Outcome::Failed(why),
@@ -251,6 +262,16 @@ fn calibration(store: &Store, handle: &Handle, job: &Job, cancel: &Arc<AtomicBoo
         }
         Err(fracfit_calib::CalibError::Stopped(Stop::Cancelled)) => Outcome::Stopped(None),
         Err(e) => Outcome::Failed(e.to_string()),
+    }
+}
+
+/// A stored experiment's cleaned curve.
+fn stored_curve(store: &Store, handle: &Handle, id: i64) -> Result<MeasuredCurve, String> {
+    match handle.block_on(store.experiment(id)) {
+        Ok(Some(e)) => serde_json::from_value(e.curve)
+            .map_err(|e| format!("stored curve of experiment {id} does not parse: {e}")),
+        Ok(None) => Err(format!("experiment {id} is gone")),
+        Err(e) => Err(e.to_string()),
     }
 }
 

@@ -189,3 +189,69 @@ async fn idempotency_key_returns_the_first_job_and_pages_walk_the_history() {
     assert!(more[0] < ids[1]);
     service.stop().await;
 }
+
+/// Replicates through the API: three stored curves (the synthetic one and copies 8 % softer
+/// and 8 % stronger) in one request, one joint fit and each curve's own, labelled by id.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn experiment_ids_fit_replicates_jointly_and_each_alone() {
+    let (service, app) = serve(1).await;
+    let base = upload_synthetic(&app).await;
+    let stored = get(&app, &format!("/v1/experiments/{base}")).await.body;
+    let cmod = stored["curve"]["cmod_mm"].clone();
+    let mut ids = vec![base];
+    for scale in [0.92, 1.08] {
+        let force: Vec<f64> = stored["curve"]["force_n"]
+            .as_array()
+            .expect("forces")
+            .iter()
+            .map(|f| scale * f.as_f64().expect("a force"))
+            .collect();
+        let r = post_json(
+            &app,
+            "/v1/experiments?name=scaled",
+            json!({"cmod_mm": cmod, "force_n": force}),
+        )
+        .await;
+        assert_eq!(r.status, StatusCode::CREATED, "{}", r.text);
+        ids.push(r.body["id"].as_i64().expect("id"));
+    }
+    let mut body = coarse_calibration(base);
+    body.as_object_mut().map(|b| b.remove("experiment_id"));
+    body["experiment_ids"] = json!(ids);
+    let r = post_json(&app, "/v1/calibrations", body).await;
+    assert_eq!(r.status, StatusCode::ACCEPTED, "{}", r.text);
+    let uri = format!("/v1/calibrations/{}", r.body["id"]);
+    let job = wait_for(&app, &uri, |j| {
+        j["state"] != "queued" && j["state"] != "running"
+    })
+    .await;
+    assert_eq!(job["state"], "succeeded", "{job}");
+    assert_eq!(job["experiment_id"].as_i64(), Some(base));
+    let rep = &job["result"]["replicates"];
+    let curves = rep["curves"].as_array().expect("replicate curves");
+    assert_eq!(curves.len(), 3, "{rep}");
+    let own: Vec<f64> = curves
+        .iter()
+        .map(|c| c["parameters"]["strength_mpa"].as_f64().expect("strength"))
+        .collect();
+    for (c, id) in curves.iter().zip(&ids) {
+        assert_eq!(c["label"], format!("experiment {id}"));
+        assert!(c["curve_fit"].as_array().is_some_and(|p| p.len() > 20));
+    }
+    // Softer curve, weaker fit; the joint strength lies between the extremes.
+    assert!(own[1] < own[0] && own[0] < own[2], "{own:?}");
+    let joint = job["result"]["parameters"]["strength_mpa"]["value"]
+        .as_f64()
+        .expect("joint strength");
+    assert!(own[1] < joint && joint < own[2], "{joint} against {own:?}");
+    let sd = rep["spread"]["strength_mpa"]["std_dev"]
+        .as_f64()
+        .expect("spread");
+    assert!(sd > 0.0, "{rep}");
+    assert!(
+        rep["outlier_rule"]
+            .as_str()
+            .is_some_and(|s| s.contains("MAD"))
+    );
+    service.stop().await;
+}

@@ -242,6 +242,73 @@ async fn dashboard_uploads_calibrates_plots_and_cancels_in_a_real_browser() {
     );
     screenshot(&c, "job-succeeded.png").await;
 
+    // Replicates: two scaled copies of the stored curve, one job over all three; its page
+    // overlays every measured curve with its own fit and the joint fit.
+    let replicates = r#"
+        const auth = {"authorization": "Bearer " + localStorage.getItem("fracfit-token")};
+        const json = (url, body) => fetch(url, {method: "POST",
+            headers: Object.assign({"content-type": "application/json"}, auth),
+            body: JSON.stringify(body)}).then(r => r.json());
+        return fetch("/v1/experiments/1", {headers: auth}).then(r => r.json()).then(e =>
+            Promise.all([0.92, 1.08].map(k => json("/v1/experiments?name=scaled",
+                {cmod_mm: e.curve.cmod_mm, force_n: e.curve.force_n.map(f => k * f)})))
+        ).then(es => json("/v1/calibrations", {experiment_ids: [1, es[0].id, es[1].id],
+            scene: "dct_homogeneous", set: ["packing.radius_mm=1.5"]})).then(j => j.id);
+    "#;
+    let job = c
+        .execute(replicates, vec![])
+        .await
+        .expect("submit replicates");
+    let job = job.as_i64().expect("job id");
+    open(&c, &format!("{base}/#/jobs/calibration/{job}")).await;
+    wait_text(&c, "#job-state", |t| t == "succeeded").await;
+    wait_text(&c, "#replicates tr[data-replicate='2']", |t| {
+        t.contains("experiment")
+    })
+    .await;
+    let series = c
+        .find_all(Locator::Css("#curve-plot polyline.series"))
+        .await
+        .expect("series");
+    let names: Vec<String> = futures_util::future::join_all(
+        series
+            .iter()
+            .map(|s| async move { s.attr("data-name").await.ok().flatten().unwrap_or_default() }),
+    )
+    .await;
+    assert_eq!(
+        names.len(),
+        7,
+        "three measured, three own fits, the joint fit: {names:?}"
+    );
+    assert_eq!(
+        names.iter().filter(|n| n.starts_with("measured")).count(),
+        3
+    );
+    assert_eq!(names.iter().filter(|n| n.starts_with("own fit")).count(), 3);
+    assert_eq!(names.last().map(String::as_str), Some("joint fit"));
+    let table = text_of(&c, "#replicates").await;
+    assert!(
+        table.contains("spread of") && table.contains("CV"),
+        "{table}"
+    );
+    // The cost plot follows the joint fit alone: its best cost never rises.
+    let costs = c
+        .execute("return window.costs.map(p => p[1]);", vec![])
+        .await
+        .expect("costs");
+    let costs: Vec<f64> = costs
+        .as_array()
+        .expect("an array")
+        .iter()
+        .filter_map(Value::as_f64)
+        .collect();
+    assert!(
+        costs.len() >= 2 && costs.windows(2).all(|w| w[1] <= w[0]),
+        "{costs:?}"
+    );
+    screenshot(&c, "job-replicates.png").await;
+
     // Two long jobs through the API from the page; the second waits in the queue.
     let submit = r#"
         const body = JSON.stringify({experiment_id: 1, scene: "dct_homogeneous",

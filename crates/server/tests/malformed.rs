@@ -207,6 +207,48 @@ async fn malformed_requests_get_the_right_4xx_problem_and_change_nothing() {
             422,
             Some("experiment_id"),
         ),
+        // Replicates: exactly one of the two curve fields, each id once, each one stored.
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            calibration_case(id, json!({"experiment_ids": [id]})),
+            422,
+            Some("experiment_ids"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            json!({"scene": "dct_homogeneous"}).to_string(),
+            422,
+            Some("experiment_id"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            json!({"experiment_ids": [id, 999], "scene": "dct_homogeneous"}).to_string(),
+            422,
+            Some("experiment_ids[1]"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            json!({"experiment_ids": [id, id], "scene": "dct_homogeneous"}).to_string(),
+            422,
+            Some("experiment_ids[1]"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            json!({"experiment_ids": (0..17).collect::<Vec<i64>>(), "scene": "dct_homogeneous"})
+                .to_string(),
+            422,
+            Some("experiment_ids"),
+        ),
         bad(
             post.clone(),
             cal,

@@ -77,9 +77,13 @@ fn check_against<T: serde::de::DeserializeOwned + serde::Serialize>(name: &str, 
 
 #[test]
 fn the_calibration_request_schema_matches_the_rust_type() {
-    check_against::<CalibrationRequest>(
-        "CalibrationRequest",
-        json!({"experiment_id": 1, "scene": "dct_homogeneous"}),
+    // Serde takes either curve field; `experiment_id` or `experiment_ids` is checked by the
+    // server (a 422 naming the field), so only the scene is required in the schema.
+    check_against::<CalibrationRequest>("CalibrationRequest", json!({"scene": "dct_homogeneous"}));
+    let ids = &schema("CalibrationRequest")["properties"]["experiment_ids"];
+    assert_eq!(
+        ids["maxItems"].as_u64(),
+        Some(fracfit_server::specs::MAX_REPLICATES as u64)
     );
 }
 

@@ -81,14 +81,19 @@ pub async fn submit_calibration(
 ) -> Result<Response, Problem> {
     let request: CalibrationRequest = json_request(&app, &headers, body)?;
     request.plan(app.limits.max_particles)?;
-    if app.store.experiment(request.experiment_id).await?.is_none() {
-        return Err(Problem::field(
-            "experiment_id",
-            format!("experiment {} does not exist", request.experiment_id),
-        ));
+    let experiments = request.experiments()?;
+    for (field, id) in &experiments {
+        if app.store.experiment(*id).await?.is_none() {
+            return Err(Problem::field(
+                field.as_str(),
+                format!("experiment {id} does not exist"),
+            ));
+        }
     }
     let scene = request.scene.pinned()?;
-    let job = (JobKind::Calibration, Some(request.experiment_id), scene);
+    // The job's experiment column holds the first curve; the request lists them all.
+    let first = experiments.first().map(|(_, id)| *id);
+    let job = (JobKind::Calibration, first, scene);
     submit(&app, &headers, job, &request).await
 }
 

@@ -1,0 +1,132 @@
+//! What a calibration reports: fitted values with their uncertainty, the headline errors,
+//! the curves, and with replicates each one's own fit.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::SolverConfig;
+use crate::curve::CurveSummary;
+use crate::replicates::ReplicateReport;
+use crate::residuals::Targets;
+
+/// A fitted parameter.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Fitted {
+    /// Fitted value (unit in the key).
+    pub value: f64,
+    /// Standard error (sandwich), if the Jacobian allowed one.
+    pub std_error: Option<f64>,
+    /// Standard error from JᵀJ with one σ² (understates it under unequal noise).
+    pub std_error_jtj: Option<f64>,
+    /// Lower bound.
+    pub lower: f64,
+    /// Upper bound.
+    pub upper: f64,
+    /// Initial guess.
+    pub initial: f64,
+}
+
+/// Correlations of the fitted parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Correlation {
+    /// Row and column order.
+    pub parameters: Vec<String>,
+    /// The matrix.
+    pub matrix: Vec<Vec<f64>>,
+}
+
+/// How one start ended.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StartResult {
+    /// Where it started.
+    pub from: BTreeMap<String, f64>,
+    /// Best Σr² it reached.
+    pub best_cost: f64,
+    /// Why it ended.
+    pub termination: String,
+}
+
+/// The result of a calibration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Calibration {
+    /// Fitted values by key (`strength_mpa`, `fracture_energy_j_m2`, …).
+    pub parameters: BTreeMap<String, Fitted>,
+    /// Correlation matrix (empty when the uncertainty could not be estimated).
+    pub correlation: Correlation,
+    /// RMS of the force residuals in % of the measured peak.
+    pub rms_error_pct_of_peak: f64,
+    /// Fitted peak minus measured peak, % of the measured peak.
+    pub peak_force_error_pct: f64,
+    /// Fitted ∫F dCMOD over measured, minus 1, % (the Gf error at equal ligament).
+    pub gf_error_pct: f64,
+    /// Best Σr².
+    pub cost: f64,
+    /// Forward runs.
+    pub evaluations: usize,
+    /// Forward runs that failed (counted at a penalty).
+    pub failed_evaluations: usize,
+    /// Wall time (s).
+    pub wall_s: f64,
+    /// Whether the optimiser met its tolerance (not a budget, cancellation or failure).
+    pub converged: bool,
+    /// Why it ended.
+    pub termination: String,
+    /// What to be careful about.
+    pub warnings: Vec<String>,
+    /// Each start.
+    pub starts: Vec<StartResult>,
+    /// The fitted curve `[[cmod_mm, force_n], …]`.
+    pub curve_fit: Vec<[f64; 2]>,
+    /// The measured (cleaned) curve; with replicates the first (all are in `replicates`).
+    pub curve_measured: Vec<[f64; 2]>,
+    /// Measured curve summary (the first curve's, with replicates).
+    pub measured: CurveSummary,
+    /// With several curves: each replicate's own fit, the spread and the outliers.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub replicates: Option<ReplicateReport>,
+    /// Compared points.
+    pub residual_points: usize,
+    /// The configuration used.
+    pub config: SolverConfig,
+}
+
+/// RMS of a residual slice (–).
+pub(crate) fn rms(r: &[f64]) -> f64 {
+    (r.iter().map(|x| x * x).sum::<f64>() / r.len().max(1) as f64).sqrt()
+}
+
+/// The fit's headline errors (%): RMS over every compared point of every curve; the peak
+/// against the curves' mean peak; ∫F dCMOD against each curve's, averaged.
+pub(crate) struct Figures {
+    pub rms_pct: f64,
+    pub peak_pct: f64,
+    pub gf_pct: f64,
+}
+
+impl Figures {
+    pub(crate) fn of(targets: &Targets, r: &[f64], curve: &[[f64; 2]]) -> Self {
+        let mut points = Vec::new();
+        for (t, range) in targets.curves.iter().zip(targets.ranges()) {
+            points.extend_from_slice(&r[range.start..range.start + t.cmod_mm.len()]);
+        }
+        let n = targets.curves.len() as f64;
+        let peak_fit = curve
+            .iter()
+            .filter(|p| p[0] <= targets.final_cmod_mm())
+            .map(|p| p[1])
+            .fold(0.0, f64::max);
+        let peak_measured = targets.curves.iter().map(|t| t.peak_force_n).sum::<f64>() / n;
+        let gf = targets
+            .curves
+            .iter()
+            .map(|t| t.area_of(curve) / t.area_n_mm - 1.0)
+            .sum::<f64>()
+            / n;
+        Self {
+            rms_pct: 100.0 * rms(&points),
+            peak_pct: 100.0 * (peak_fit / peak_measured - 1.0),
+            gf_pct: 100.0 * gf,
+        }
+    }
+}
