@@ -210,7 +210,7 @@ components:
         experiment_ids: { type: array, items: { type: integer }, maxItems: 16, uniqueItems: true, default: [], description: "Replicate curves, fitted jointly and each alone" }
         scene: { $ref: '#/components/schemas/SceneRef' }
         set: { type: array, items: { type: string }, default: [], description: "Scene overrides, dotted.path=value" }
-        fit: { type: array, items: { type: string, enum: [strength, fracture_energy, youngs_modulus, softening_shape] }, default: [strength, fracture_energy] }
+        fit: { type: array, items: { type: string, enum: [strength, fracture_energy, youngs_modulus, softening_shape, aggregate.strength, aggregate.fracture_energy, aggregate.youngs_modulus, mastic.strength, mastic.fracture_energy, mastic.youngs_modulus, interface.strength, interface.fracture_energy, interface.youngs_modulus] }, default: [strength, fracture_energy], description: "Global values (in a heterogeneous scene a scale on all phases, keeping their ratios), or one phase's own (phase.quantity, heterogeneous scenes only; not with the global of the same quantity)" }
         solver: { type: string, enum: [lm, nelder-mead], default: lm }
         max_evals: { type: integer, minimum: 1, maximum: 10000, default: 150 }
         starts: { type: integer, minimum: 1, maximum: 64, default: 1 }
@@ -241,7 +241,7 @@ components:
         experiment_id: { type: [integer, 'null'] }
         cancel_requested: { type: boolean }
         progress: { type: [object, 'null'], description: "Calibration: start, iteration, evaluations, best_cost, best_parameters, elapsed_s (and replicate, 0-based, during a replicate's own fit). Simulation: step, fraction, cmod_mm, force_n" }
-        result: { type: [object, 'null'], description: "Calibration: parameters {value, std_error, lower, upper}, correlation, rms_error_pct_of_peak, peak_force_error_pct, evaluations, wall_s, converged, warnings, curve_fit, curve_measured; with experiment_ids also replicates {curves [{index, label, parameters, rms_error_pct_of_peak, joint_rms_error_pct_of_peak, outlier, outlier_reasons, curve_measured, curve_fit}], spread {key: {mean, std_dev, cv_pct, min, max}}, outliers, outlier_rule}. Simulation: the forward-run summary (curve, energies, bonds_by_phase, phases for a heterogeneous scene, crack statistics: failed_by_phase, main crack length, tortuosity, branches, microcracks)" }
+        result: { type: [object, 'null'], description: "Calibration: parameters {value, std_error, lower, upper}, correlation, rms_error_pct_of_peak, peak_force_error_pct, evaluations, wall_s, converged, warnings, curve_fit, curve_measured, identifiability {eigenvalues, eigenvectors, relative_std_error, profile {interval, relative_std_error, second_basin, runs}, equally_good_starts, identifiable}; with experiment_ids also replicates {curves [{index, label, parameters, rms_error_pct_of_peak, joint_rms_error_pct_of_peak, outlier, outlier_reasons, curve_measured, curve_fit}], spread {key: {mean, std_dev, cv_pct, min, max}}, outliers, outlier_rule}. Simulation: the forward-run summary (curve, energies, bonds_by_phase, phases for a heterogeneous scene, crack statistics: failed_by_phase, main crack length, tortuosity, branches, microcracks)" }
         error: { type: [string, 'null'] }
         spec: { type: object, description: The request as accepted }
         links: { type: object }

@@ -5,76 +5,26 @@ use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
-use argmin::core::observers::{Observe, ObserverMode};
-use argmin::core::{Error, Executor, KV, State};
-use serde::{Deserialize, Serialize};
+use argmin::core::observers::ObserverMode;
+use argmin::core::{Executor, State};
 
 pub use crate::config::{FitOptions, MAX_TIME_BUDGET_S, Method, SolverConfig, time_budget};
 use crate::curve::MeasuredCurve;
 use crate::forward::Forward;
+use crate::identify;
 use crate::lm::LevenbergMarquardt;
 use crate::objective::{Control, Log, Objective, Stop};
 use crate::params::Space;
+use crate::profile;
+use crate::progress::ProgressObserver;
+pub use crate::progress::{Progress, ProgressSink};
 use crate::replicates::{self, ReplicateFit, ReplicateReport};
 pub use crate::report::{Calibration, Correlation, Fitted, StartResult};
 use crate::report::{Figures, rms};
 use crate::residuals::Targets;
 use crate::simplex::Simplex;
-use crate::uncertainty::{Uncertainty, estimate};
+use crate::uncertainty::{Uncertainty, estimate, identifiability};
 use crate::{CalibError, halton};
-
-/// Progress after an iteration.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Progress {
-    /// Start (0-based).
-    pub start: usize,
-    /// Iteration within the start.
-    pub iteration: u64,
-    /// Forward runs so far (all starts).
-    pub evaluations: usize,
-    /// Best Σr² so far.
-    pub best_cost: f64,
-    /// Best values so far, by key.
-    pub best_parameters: BTreeMap<String, f64>,
-    /// Wall time so far (s).
-    pub elapsed_s: f64,
-    /// With replicates: the replicate whose own fit this is (0-based); none for the joint fit.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub replicate: Option<usize>,
-}
-
-/// Where progress goes (the CLI prints it, the service stores it).
-pub type ProgressSink = Arc<dyn Fn(&Progress) + Send + Sync>;
-
-struct ProgressObserver {
-    start: usize,
-    replicate: Option<usize>,
-    log: Arc<Mutex<Log>>,
-    space: Space,
-    control: Control,
-    sink: ProgressSink,
-}
-
-impl<I: State> Observe<I> for ProgressObserver {
-    fn observe_iter(&mut self, state: &I, _kv: &KV) -> Result<(), Error> {
-        let (best_cost, best_parameters) = match self.log.lock() {
-            Ok(log) => log.best.as_ref().map_or((f64::NAN, BTreeMap::new()), |b| {
-                (b.cost, self.space.named(&b.u))
-            }),
-            Err(_) => return Ok(()),
-        };
-        (self.sink)(&Progress {
-            start: self.start,
-            iteration: state.get_iter(),
-            evaluations: self.control.evaluations(),
-            best_cost,
-            best_parameters,
-            elapsed_s: self.control.started.elapsed().as_secs_f64(),
-            replicate: self.replicate,
-        });
-        Ok(())
-    }
-}
 
 /// What a calibration needs.
 #[derive(Debug)]
@@ -97,10 +47,11 @@ impl std::fmt::Debug for dyn Forward + '_ {
     }
 }
 
-/// How a start ended: its termination text, and whether it met its tolerance.
+/// How a start ended: its termination text, whether it met its tolerance, where it ended.
 struct Ended {
     termination: String,
     converged: bool,
+    best_u: Option<Vec<f64>>,
 }
 
 impl Calibrator<'_> {
@@ -202,6 +153,7 @@ impl Calibrator<'_> {
         let mut ended = Ended {
             termination: String::new(),
             converged: false,
+            best_u: None,
         };
         for (index, u0) in self.start_points().into_iter().enumerate() {
             let mut objective = Objective::new(
@@ -255,6 +207,7 @@ impl Calibrator<'_> {
                         from: self.space.named(&u0),
                         best_cost: cost,
                         termination: end.termination.clone(),
+                        reached: end.best_u.as_ref().map(|u| self.space.named(u)),
                     });
                     ended.converged |= end.converged;
                     ended.termination = end.termination;
@@ -269,10 +222,12 @@ impl Calibrator<'_> {
                         from: self.space.named(&u0),
                         best_cost: f64::NAN,
                         termination: stop.to_string(),
+                        reached: None,
                     });
                     ended = Ended {
                         termination: stop.to_string(),
                         converged: false,
+                        best_u: None,
                     };
                     break;
                 }
@@ -314,8 +269,10 @@ impl Calibrator<'_> {
             Some((u, jac)) if u == best.u => Some(jac),
             _ => self.jacobian_at(f.control, f.residuals, &best),
         };
-        let uncertainty =
-            jac.and_then(|j| estimate(&j, &best.residuals, &self.space.derivative(&best.u)));
+        let dv_du = self.space.derivative(&best.u);
+        let uncertainty = jac
+            .as_ref()
+            .and_then(|j| estimate(j, &best.residuals, &dv_du));
         if uncertainty.is_none() {
             warnings.push(
                 "no uncertainty: the Jacobian at the optimum is singular or could not be \
@@ -325,7 +282,40 @@ impl Calibrator<'_> {
         }
         let values = self.space.values(&best.u);
         let parameters = self.fitted(&values, uncertainty.as_ref());
-        warnings.extend(self.identifiability(&values, uncertainty.as_ref(), &best.u));
+        warnings.extend(identify::poorly_identified(
+            &self.space,
+            &values,
+            uncertainty.as_ref(),
+            &best.u,
+        ));
+        let keys: Vec<&str> = self.space.specs.iter().map(|s| s.param.key()).collect();
+        let mut information = jac
+            .as_ref()
+            .and_then(|j| identifiability(j, &best.residuals, &dv_du, &values, &keys));
+        if let (Some(id), Some(jac)) = (information.as_mut(), jac.as_ref()) {
+            let guess: Vec<Option<f64>> = (0..values.len())
+                .map(|k| uncertainty.as_ref().map(|u| u.std_error[k] / values[k]))
+                .collect();
+            id.profile = self.profiles(f.control, f.residuals, &best, jac, &guess);
+            if id.profile.is_none() {
+                warnings.push(
+                    "no profile-likelihood intervals: stopped (cancel or time budget); the \
+                     identifiability rests on the information matrix alone"
+                        .into(),
+                );
+            }
+            id.settle();
+            warnings.extend(identify::undetermined(id, &parameters));
+            let named = self.space.named(&best.u);
+            let n = best.residuals.len().saturating_sub(self.space.len()).max(1);
+            let sigma2 = best.cost / n as f64;
+            let (rivals, text) = identify::rival_minima(&f.starts, &named, (best.cost, sigma2), id);
+            if !rivals.is_empty() {
+                id.identifiable = false;
+                id.equally_good_starts = rivals;
+            }
+            warnings.extend(text);
+        }
         if failures > 0 {
             warnings.push(format!(
                 "{failures} forward runs failed and were scored as a penalty (last: {})",
@@ -362,6 +352,7 @@ impl Calibrator<'_> {
             curve_measured: self.measured[0].points(),
             measured: self.measured[0].summary(),
             replicates: None,
+            identifiability: information,
             residual_points: f.residuals.len(),
             config: self.config,
         })
@@ -384,6 +375,33 @@ impl Calibrator<'_> {
             .ok()
     }
 
+    /// Profile-likelihood intervals ([`crate::profile`]), outside the evaluation budget
+    /// (cancellation and the time budget still stop them).
+    fn profiles(
+        &self,
+        control: &Control,
+        residuals: &Targets,
+        best: &crate::objective::Best,
+        jac: &[Vec<f64>],
+        guess: &[Option<f64>],
+    ) -> Option<profile::Profile> {
+        let (n, p) = (best.residuals.len(), self.space.len());
+        if n <= p {
+            return None;
+        }
+        let mut own = control.child();
+        own.max_evaluations = usize::MAX;
+        let log = Arc::new(Mutex::new(Log::default()));
+        let objective = Objective::new(self.forward, &self.space, residuals, own, log);
+        let at = profile::Optimum {
+            u: &best.u,
+            cost: best.cost,
+            sigma2: best.cost / (n - p) as f64,
+            jac,
+        };
+        profile::profile(&objective, &self.space, &at, guess)
+    }
+
     fn fitted(&self, values: &[f64], u: Option<&Uncertainty>) -> BTreeMap<String, Fitted> {
         self.space
             .specs
@@ -404,41 +422,6 @@ impl Calibrator<'_> {
             })
             .collect()
     }
-
-    /// Warnings on poorly identified parameters: |correlation| > 0.95, a standard error larger
-    /// than the value, or a value at a bound.
-    fn identifiability(&self, values: &[f64], u: Option<&Uncertainty>, at: &[f64]) -> Vec<String> {
-        let mut out = Vec::new();
-        let keys: Vec<&str> = self.space.specs.iter().map(|s| s.param.key()).collect();
-        if let Some(u) = u {
-            for a in 0..keys.len() {
-                for b in a + 1..keys.len() {
-                    let r = u.correlation[a][b];
-                    if r.abs() > 0.95 {
-                        out.push(format!(
-                            "poorly identified: correlation of {} and {} is {r:.3}",
-                            keys[a], keys[b]
-                        ));
-                    }
-                }
-                if u.std_error[a] > values[a].abs() {
-                    out.push(format!(
-                        "poorly identified: the standard error of {} ({:.3}) exceeds its value",
-                        keys[a], u.std_error[a]
-                    ));
-                }
-            }
-        }
-        for (k, t) in self.space.fractions(at).into_iter().enumerate() {
-            if !(0.01..=0.99).contains(&t) {
-                out.push(format!(
-                    "{} = {:.4} lies at a bound of ({}, {}); widen the bounds",
-                    keys[k], values[k], self.space.specs[k].lower, self.space.specs[k].upper
-                ));
-            }
-        }
-        out
-    }
 }
 
 struct FitEnd<'a> {
@@ -451,9 +434,10 @@ struct FitEnd<'a> {
     started: Instant,
 }
 
-fn termination_of<I: State>(state: &I) -> Ended {
+fn termination_of<I: State<Param = Vec<f64>>>(state: &I) -> Ended {
     let reason = state.get_termination_reason();
     Ended {
+        best_u: state.get_best_param().cloned(),
         termination: reason.map_or_else(|| "not terminated".to_string(), |r| r.text().to_string()),
         converged: matches!(
             reason,

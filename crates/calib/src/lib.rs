@@ -1,11 +1,13 @@
 //! Calibration of bonded-particle fracture models against measured force–CMOD curves.
 //!
 //! Stages: [`curve`] reads and cleans a lab file; [`residuals`] picks the compared points;
-//! [`params`] maps bounded parameters to unbounded ones; [`forward`] runs the scene;
-//! [`objective`] is what argmin minimises (with budgets and cancellation); [`simplex`] and
-//! [`lm`] are the two solvers; [`uncertainty`] gives standard errors; [`replicates`] reports
-//! replicate specimens; [`report`] holds the result; [`calibrate`] ties them
-//! together; [`twin`] makes synthetic "measured" curves for the regression tests.
+//! [`params`] maps bounded parameters (global or a phase's own) to unbounded ones; [`forward`]
+//! runs the scene; [`objective`] is what argmin minimises (with budgets and cancellation);
+//! [`simplex`] and [`lm`] are the two solvers; [`progress`] reports each iteration;
+//! [`uncertainty`] gives standard errors and the information's eigen-analysis; [`profile`]
+//! gives profile-likelihood intervals; [`identify`] words the identifiability warnings;
+//! [`replicates`] reports replicate specimens; [`report`] holds the result; [`calibrate`]
+//! ties them together; [`twin`] makes synthetic "measured" curves for the regression tests.
 
 pub mod calibrate;
 pub mod config;
@@ -13,9 +15,12 @@ pub mod curve;
 pub mod defaults;
 pub mod forward;
 pub mod halton;
+pub mod identify;
 pub mod lm;
 pub mod objective;
 pub mod params;
+pub mod profile;
+pub mod progress;
 pub mod replicates;
 pub mod report;
 pub mod residuals;

@@ -9,6 +9,7 @@ use crate::config::SolverConfig;
 use crate::curve::CurveSummary;
 use crate::replicates::ReplicateReport;
 use crate::residuals::Targets;
+use crate::uncertainty::Identifiability;
 
 /// A fitted parameter.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -45,6 +46,9 @@ pub struct StartResult {
     pub best_cost: f64,
     /// Why it ended.
     pub termination: String,
+    /// Where it ended (its best point).
+    #[serde(default)]
+    pub reached: Option<BTreeMap<String, f64>>,
 }
 
 /// The result of a calibration.
@@ -82,6 +86,10 @@ pub struct Calibration {
     pub curve_measured: Vec<[f64; 2]>,
     /// Measured curve summary (the first curve's, with replicates).
     pub measured: CurveSummary,
+    /// What the data determine: eigenvalues and eigenvectors of the scaled information (none
+    /// when no Jacobian could be made).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub identifiability: Option<Identifiability>,
     /// With several curves: each replicate's own fit, the spread and the outliers.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub replicates: Option<ReplicateReport>,

@@ -9,6 +9,7 @@ use anyhow::Context;
 use clap::Args;
 use fracfit_calib::defaults;
 use fracfit_calib::replicates::ReplicateReport;
+use fracfit_calib::uncertainty::{Identifiability, combination};
 use fracfit_calib::{
     Calibration, ColumnChoice, FitOptions, ForceUnit, MeasuredCurve, Param, Progress, ProgressSink,
     ReadOptions, SceneForward, Space, calibrate,
@@ -30,7 +31,8 @@ pub struct CalibrateArgs {
     /// Override a scene field, e.g. `--set packing.radius_mm=1.0` (repeatable).
     #[arg(long = "set", value_name = "DOTTED.PATH=VALUE")]
     pub set: Vec<String>,
-    /// Parameters to fit: strength, fracture_energy, youngs_modulus, softening_shape.
+    /// Parameters to fit: strength, fracture_energy, youngs_modulus, softening_shape; in a
+    /// heterogeneous scene also a phase's own, as phase.quantity (mastic.strength, …).
     #[arg(long, default_value = defaults::FIT)]
     pub fit: String,
     /// `nelder-mead` or `lm` (Levenberg–Marquardt).
@@ -271,12 +273,48 @@ fn print_table(r: &Calibration) {
     for (k, v) in rows {
         println!("{k:<30} {v}");
     }
+    if let Some(id) = &r.identifiability {
+        print_identifiability(id);
+    }
     if let Some(rep) = &r.replicates {
         print_replicates(rep);
     }
     for w in &r.warnings {
         println!("warning: {w}");
     }
+}
+
+fn print_identifiability(id: &Identifiability) {
+    println!("information (scaled Fisher, on the logs; largest eigenvalue first):");
+    for ((l, v), e) in id
+        .eigenvalues
+        .iter()
+        .zip(&id.eigenvectors)
+        .zip(&id.relative_std_error)
+    {
+        println!("  λ {l:10.3e}  ±{:6.2} %  {}", 100.0 * e, combination(v));
+    }
+    if let Some(p) = &id.profile {
+        println!("profile-likelihood intervals (Δχ² = 1; {} runs):", p.runs);
+        for (key, interval) in &p.interval {
+            let text = match (interval, p.relative_std_error[key]) {
+                (Some([lo, hi]), Some(w)) => format!("{lo:.4} – {hi:.4} (±{:.2} %)", 100.0 * w),
+                _ => "not bounded within the parameter's bounds".to_string(),
+            };
+            let basin = p.second_basin[key].map_or(String::new(), |(v, d)| {
+                format!("  second basin at {v:.4} (Δχ² {d:.1})")
+            });
+            println!("  {key:<30} {text}{basin}");
+        }
+    }
+    println!(
+        "identifiable: {}",
+        if id.identifiable {
+            "yes"
+        } else {
+            "no (see the warnings)"
+        }
+    );
 }
 
 fn print_replicates(rep: &ReplicateReport) {

@@ -223,18 +223,18 @@ async fn dashboard_uploads_calibrates_plots_and_cancels_in_a_real_browser() {
     .await;
     let gf = text_of(&c, "#params tr[data-param=fracture_energy_j_m2]").await;
     assert!(gf.contains("J/m²") && gf.contains('±'), "{gf}");
-    let series = c
-        .find_all(Locator::Css("#curve-plot polyline.series"))
-        .await
-        .expect("series");
-    assert_eq!(series.len(), 2, "measured and fitted curves overlaid");
-    let names: Vec<String> = futures_util::future::join_all(
-        series
-            .iter()
-            .map(|s| async move { s.attr("data-name").await.ok().flatten().unwrap_or_default() }),
-    )
-    .await;
-    assert_eq!(names, ["measured", "fitted"]);
+    // The profile-likelihood interval beside the sandwich error.
+    let interval = text_of(&c, "#params tr[data-param=strength_mpa] td:nth-child(4)").await;
+    assert!(
+        interval.contains('–') && interval.chars().any(|c| c.is_ascii_digit()),
+        "{interval}"
+    );
+    let names = series_names(&c).await;
+    assert_eq!(
+        names,
+        ["measured", "fitted"],
+        "measured and fitted curves overlaid"
+    );
     let scene = text_of(&c, "#scene").await;
     assert!(
         scene.contains("particles") && scene.contains("quasi-static reduced"),
@@ -266,16 +266,7 @@ async fn dashboard_uploads_calibrates_plots_and_cancels_in_a_real_browser() {
         t.contains("experiment")
     })
     .await;
-    let series = c
-        .find_all(Locator::Css("#curve-plot polyline.series"))
-        .await
-        .expect("series");
-    let names: Vec<String> = futures_util::future::join_all(
-        series
-            .iter()
-            .map(|s| async move { s.attr("data-name").await.ok().flatten().unwrap_or_default() }),
-    )
-    .await;
+    let names = series_names(&c).await;
     assert_eq!(
         names.len(),
         7,
@@ -357,6 +348,26 @@ async fn dashboard_uploads_calibrates_plots_and_cancels_in_a_real_browser() {
     );
     c.close().await.expect("close session");
     service.stop().await;
+}
+
+/// The plotted series' names, read in one script: the page redraws every second, and
+/// elements read one by one can go stale between reads (a replicate job's plot once read
+/// two of its three measured curves).
+async fn series_names(c: &Client) -> Vec<String> {
+    let names = c
+        .execute(
+            "return [...document.querySelectorAll('#curve-plot polyline.series')]\
+             .map(p => p.getAttribute('data-name'));",
+            vec![],
+        )
+        .await
+        .expect("series names");
+    names
+        .as_array()
+        .expect("an array")
+        .iter()
+        .map(|v| v.as_str().unwrap_or_default().to_string())
+        .collect()
 }
 
 /// A headless Chromium session through a chromedriver on `port`.

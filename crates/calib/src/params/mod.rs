@@ -9,6 +9,11 @@ use fracfit_specimen::scene::{Scene, SofteningName};
 
 use crate::CalibError;
 
+mod phase;
+
+use phase::{PHASE_KEYS, parse_phase};
+pub use phase::{PhaseName, PhaseValue};
+
 /// A parameter the calibration can free.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -23,6 +28,8 @@ pub enum Param {
     KinkOpeningRatio,
     /// Bilinear softening: force at the kink over the strength (–).
     KinkForceRatio,
+    /// One phase's own value in a heterogeneous scene (the others stay).
+    Phase(PhaseName, PhaseValue),
 }
 
 impl Param {
@@ -34,14 +41,22 @@ impl Param {
             Self::YoungsModulus => "youngs_modulus_gpa",
             Self::KinkOpeningRatio => "softening_kink_opening_ratio",
             Self::KinkForceRatio => "softening_kink_force_ratio",
+            Self::Phase(p, v) => PHASE_KEYS[p as usize][v as usize],
         }
     }
 
     /// Parses a `--fit` list: `strength`, `fracture_energy`, `youngs_modulus`,
-    /// `softening_shape` (both kink ratios), or any key.
+    /// `softening_shape` (both kink ratios), a phase's own `phase.quantity`
+    /// (`mastic.strength`, `interface.fracture_energy`, …), or any key.
     pub fn parse_list(text: &str) -> Result<Vec<Self>, CalibError> {
         let mut out = Vec::new();
         for name in text.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+            if let Some(p) = parse_phase(name)? {
+                if !out.contains(&p) {
+                    out.push(p);
+                }
+                continue;
+            }
             let add: &[Self] = match name {
                 "strength" | "strength_mpa" => &[Self::Strength],
                 "fracture_energy" | "fracture_energy_j_m2" | "gf" => &[Self::FractureEnergy],
@@ -54,7 +69,8 @@ impl Param {
                         "fit",
                         format!(
                             "unknown parameter '{other}' (use strength, fracture_energy, \
-                             youngs_modulus, softening_shape)"
+                             youngs_modulus, softening_shape, or phase.quantity such as \
+                             mastic.strength)"
                         ),
                     ));
                 }
@@ -68,6 +84,20 @@ impl Param {
         if out.is_empty() {
             return Err(CalibError::field("fit", "names no parameter"));
         }
+        for p in &out {
+            if let Self::Phase(_, v) = p
+                && out.contains(&v.global())
+            {
+                return Err(CalibError::field(
+                    "fit",
+                    format!(
+                        "{} scales every phase, so it cannot be fitted with {}",
+                        v.global().key(),
+                        p.key()
+                    ),
+                ));
+            }
+        }
         Ok(out)
     }
 
@@ -79,6 +109,14 @@ impl Param {
     /// The value in a scene, in the key's unit. In a heterogeneous scene strength, Gf and E
     /// are the mastic's and stand for a global scale on all three phases.
     pub fn get(self, scene: &Scene) -> f64 {
+        if let (Self::Phase(p, v), Some(m)) = (self, scene.microstructure.as_ref()) {
+            let spec = p.of(&m.phases);
+            return match v {
+                PhaseValue::Strength => spec.strength_mpa,
+                PhaseValue::FractureEnergy => spec.fracture_energy_j_m2,
+                PhaseValue::YoungsModulus => spec.youngs_modulus_gpa.unwrap_or(f64::NAN),
+            };
+        }
         if let Some(mastic) = scene.microstructure.as_ref().map(|m| &m.phases.mastic) {
             match self {
                 Self::Strength => return mastic.strength_mpa,
@@ -94,12 +132,25 @@ impl Param {
             Self::YoungsModulus => m.youngs_modulus_gpa,
             Self::KinkOpeningRatio => m.softening_kink.opening_ratio,
             Self::KinkForceRatio => m.softening_kink.force_ratio,
+            // A phase value outside a heterogeneous scene: refused by `Space::new`.
+            Self::Phase(..) => f64::NAN,
         }
     }
 
     /// Sets the value in a scene. In a heterogeneous scene strength, Gf and E scale all
     /// three phases by the mastic's change, keeping their ratios (Table 5: 2.85 : 1 : 0.91).
     pub fn set(self, scene: &mut Scene, value: f64) {
+        if let Self::Phase(p, v) = self {
+            if let Some(m) = scene.microstructure.as_mut() {
+                let spec = p.of_mut(&mut m.phases);
+                match v {
+                    PhaseValue::Strength => spec.strength_mpa = value,
+                    PhaseValue::FractureEnergy => spec.fracture_energy_j_m2 = value,
+                    PhaseValue::YoungsModulus => spec.youngs_modulus_gpa = Some(value),
+                }
+            }
+            return;
+        }
         let old = self.get(scene);
         if let Some(micro) = scene.microstructure.as_mut()
             && !self.is_ratio()
@@ -121,14 +172,40 @@ impl Param {
             Self::YoungsModulus => m.youngs_modulus_gpa = value,
             Self::KinkOpeningRatio => m.softening_kink.opening_ratio = value,
             Self::KinkForceRatio => m.softening_kink.force_ratio = value,
+            Self::Phase(..) => {}
         }
+    }
+
+    /// Why `scene` cannot take this parameter, if it cannot: a phase's value needs a
+    /// heterogeneous scene, and its modulus one that the phase states.
+    fn refused_by(self, scene: &Scene) -> Option<String> {
+        let Self::Phase(p, v) = self else {
+            return None;
+        };
+        let Some(m) = scene.microstructure.as_ref() else {
+            return Some(format!(
+                "{} needs a heterogeneous scene (microstructure); this one is homogeneous",
+                self.key()
+            ));
+        };
+        (v == PhaseValue::YoungsModulus && p.of(&m.phases).youngs_modulus_gpa.is_none()).then(
+            || {
+                format!(
+                    "{} is not stated in the scene (its springs come from the other phases'), \
+                     so it cannot be fitted",
+                    self.key()
+                )
+            },
+        )
     }
 
     /// Default bounds about an initial guess: ×/÷ 4 for material values (×/÷ 3 for E), and
     /// (0.02, 0.98) for ratios.
     pub fn default_bounds(self, initial: f64) -> (f64, f64) {
         match self {
-            Self::YoungsModulus => (initial / 3.0, initial * 3.0),
+            Self::YoungsModulus | Self::Phase(_, PhaseValue::YoungsModulus) => {
+                (initial / 3.0, initial * 3.0)
+            }
             p if p.is_ratio() => (0.02, 0.98),
             _ => (initial / 4.0, initial * 4.0),
         }
@@ -188,6 +265,9 @@ impl Space {
         }
         let mut specs = Vec::new();
         for &param in params {
+            if let Some(why) = param.refused_by(scene) {
+                return Err(CalibError::field("fit", why));
+            }
             if param.is_ratio() && scene.material.softening != SofteningName::Bilinear {
                 return Err(CalibError::field(
                     "fit",
@@ -339,7 +419,7 @@ mod tests {
 
     #[test]
     fn a_heterogeneous_scene_scales_all_phases_and_keeps_their_ratios() {
-        let text = include_str!("../../../examples/dct_heterogeneous_case2.json");
+        let text = include_str!("../../../../examples/dct_heterogeneous_case2.json");
         let mut scene = Scene::parse(text, &[]).expect("scene");
         assert_eq!(Param::Strength.get(&scene), 2.31);
         Param::Strength.set(&mut scene, 2.31 * 1.2);

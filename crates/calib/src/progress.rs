@@ -1,0 +1,66 @@
+//! Progress of a fit, after every iteration of every start: what the CLI prints and the
+//! service stores as events.
+
+use std::collections::BTreeMap;
+use std::sync::{Arc, Mutex};
+
+use argmin::core::observers::Observe;
+use argmin::core::{Error, KV, State};
+use serde::{Deserialize, Serialize};
+
+use crate::objective::{Control, Log};
+use crate::params::Space;
+
+/// Progress after an iteration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Progress {
+    /// Start (0-based).
+    pub start: usize,
+    /// Iteration within the start.
+    pub iteration: u64,
+    /// Forward runs so far (all starts).
+    pub evaluations: usize,
+    /// Best Σr² so far.
+    pub best_cost: f64,
+    /// Best values so far, by key.
+    pub best_parameters: BTreeMap<String, f64>,
+    /// Wall time so far (s).
+    pub elapsed_s: f64,
+    /// With replicates: the replicate whose own fit this is (0-based); none for the joint fit.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub replicate: Option<usize>,
+}
+
+/// Where progress goes (the CLI prints it, the service stores it).
+pub type ProgressSink = Arc<dyn Fn(&Progress) + Send + Sync>;
+
+/// Hears argmin's iterations and tells the sink.
+pub(crate) struct ProgressObserver {
+    pub start: usize,
+    pub replicate: Option<usize>,
+    pub log: Arc<Mutex<Log>>,
+    pub space: Space,
+    pub control: Control,
+    pub sink: ProgressSink,
+}
+
+impl<I: State> Observe<I> for ProgressObserver {
+    fn observe_iter(&mut self, state: &I, _kv: &KV) -> Result<(), Error> {
+        let (best_cost, best_parameters) = match self.log.lock() {
+            Ok(log) => log.best.as_ref().map_or((f64::NAN, BTreeMap::new()), |b| {
+                (b.cost, self.space.named(&b.u))
+            }),
+            Err(_) => return Ok(()),
+        };
+        (self.sink)(&Progress {
+            start: self.start,
+            iteration: state.get_iter(),
+            evaluations: self.control.evaluations(),
+            best_cost,
+            best_parameters,
+            elapsed_s: self.control.started.elapsed().as_secs_f64(),
+            replicate: self.replicate,
+        });
+        Ok(())
+    }
+}
