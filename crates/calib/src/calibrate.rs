@@ -48,6 +48,7 @@ impl std::fmt::Debug for dyn Forward + '_ {
 }
 
 /// How a start ended: its termination text, whether it met its tolerance, where it ended.
+#[derive(Default)]
 struct Ended {
     termination: String,
     converged: bool,
@@ -143,108 +144,137 @@ impl Calibrator<'_> {
         Ok(replicates::report(fits))
     }
 
-    /// One fit of every curve together.
+    /// One fit of every curve together: every start, then the result at the best point. When
+    /// a profile's far probe finds a point better than that optimum (another basin), one more
+    /// start runs from there and the result is made again.
     fn fit(&self, control: &Control, sink: ProgressSink) -> Result<Calibration, CalibError> {
         let started = Instant::now();
         let residuals = Targets::new(self.measured, self.config.residuals);
         let log = Arc::new(Mutex::new(Log::default()));
-        let mut starts = Vec::new();
-        let mut last_jacobian: Option<(Vec<f64>, Vec<Vec<f64>>)> = None;
-        let mut ended = Ended {
-            termination: String::new(),
-            converged: false,
-            best_u: None,
+        let context = StartContext {
+            residuals: &residuals,
+            control,
+            log: &log,
+            sink: &sink,
         };
+        let mut acc = Starts::default();
         for (index, u0) in self.start_points().into_iter().enumerate() {
-            let mut objective = Objective::new(
-                self.forward,
-                &self.space,
-                &residuals,
-                control.clone(),
-                log.clone(),
-            );
-            let observer = ProgressObserver {
-                start: index,
-                replicate: self.replicate,
-                log: log.clone(),
-                space: self.space.clone(),
-                control: control.clone(),
-                sink: sink.clone(),
-            };
-            let outcome = match self.config.method {
-                Method::NelderMead => {
-                    objective.grace = self.space.len() + 1;
-                    let solver = Simplex::new(
-                        &u0,
-                        self.config.simplex_step,
-                        self.config.step_tolerance,
-                        self.config.cost_tolerance,
-                    );
-                    Executor::new(&objective, solver)
-                        .configure(|s| s.max_iters(10_000))
-                        .add_observer(observer, ObserverMode::Always)
-                        .run()
-                        .map(|r| (r.state().get_best_cost(), termination_of(r.state()), None))
-                }
-                Method::Lm => {
-                    let mut settings = self.config.lm;
-                    settings.cost_tolerance = self.config.cost_tolerance;
-                    settings.step_tolerance = self.config.step_tolerance;
-                    Executor::new(&objective, LevenbergMarquardt::new(settings))
-                        .configure(|s| s.param(u0.clone()).max_iters(200))
-                        .add_observer(observer, ObserverMode::Always)
-                        .run()
-                        .map(|r| {
-                            let s = r.state();
-                            let jac = s.get_param().cloned().zip(s.get_jacobian().cloned());
-                            (s.get_best_cost(), termination_of(s), jac)
-                        })
-                }
-            };
-            match outcome {
-                Ok((cost, end, jac)) => {
-                    starts.push(StartResult {
-                        from: self.space.named(&u0),
-                        best_cost: cost,
-                        termination: end.termination.clone(),
-                        reached: end.best_u.as_ref().map(|u| self.space.named(u)),
-                    });
-                    ended.converged |= end.converged;
-                    ended.termination = end.termination;
-                    last_jacobian = jac.or(last_jacobian);
-                }
-                Err(e) => {
-                    let stop = e.downcast_ref::<Stop>().copied();
-                    let Some(stop) = stop else {
-                        return Err(CalibError::Solver(e.to_string()));
-                    };
-                    starts.push(StartResult {
-                        from: self.space.named(&u0),
-                        best_cost: f64::NAN,
-                        termination: stop.to_string(),
-                        reached: None,
-                    });
-                    ended = Ended {
-                        termination: stop.to_string(),
-                        converged: false,
-                        best_u: None,
-                    };
-                    break;
-                }
+            if !self.start(index, &u0, &context, &mut acc)? {
+                break;
             }
         }
-        self.finish(FitEnd {
-            control,
-            residuals: &residuals,
-            log: &log,
-            starts,
-            ended,
-            last_jacobian,
-            started,
-        })
+        let result = self.finish(&context, &acc, started)?;
+        let Some((key, u0)) = better_point(&result, &self.space) else {
+            return Ok(result);
+        };
+        let index = acc.starts.len();
+        if !self.start(index, &u0, &context, &mut acc)? {
+            return Ok(result);
+        }
+        let mut again = self.finish(&context, &acc, started)?;
+        again.warnings.insert(
+            0,
+            format!(
+                "the profile of {key} found a better point than the first optimum (another \
+                 basin); start {} ran from there",
+                index + 1
+            ),
+        );
+        Ok(again)
     }
 
-    fn finish(&self, f: FitEnd<'_>) -> Result<Calibration, CalibError> {
+    /// Runs one start from `u0`; `false` when a stop ended it (no more starts).
+    fn start(
+        &self,
+        index: usize,
+        u0: &[f64],
+        c: &StartContext<'_>,
+        acc: &mut Starts,
+    ) -> Result<bool, CalibError> {
+        let mut objective = Objective::new(
+            self.forward,
+            &self.space,
+            c.residuals,
+            c.control.clone(),
+            c.log.clone(),
+        );
+        let observer = ProgressObserver {
+            start: index,
+            replicate: self.replicate,
+            log: c.log.clone(),
+            space: self.space.clone(),
+            control: c.control.clone(),
+            sink: c.sink.clone(),
+        };
+        let outcome = match self.config.method {
+            Method::NelderMead => {
+                objective.grace = self.space.len() + 1;
+                let solver = Simplex::new(
+                    u0,
+                    self.config.simplex_step,
+                    self.config.step_tolerance,
+                    self.config.cost_tolerance,
+                );
+                Executor::new(&objective, solver)
+                    .configure(|s| s.max_iters(10_000))
+                    .add_observer(observer, ObserverMode::Always)
+                    .run()
+                    .map(|r| (r.state().get_best_cost(), termination_of(r.state()), None))
+            }
+            Method::Lm => {
+                let mut settings = self.config.lm;
+                settings.cost_tolerance = self.config.cost_tolerance;
+                settings.step_tolerance = self.config.step_tolerance;
+                Executor::new(&objective, LevenbergMarquardt::new(settings))
+                    .configure(|s| s.param(u0.to_vec()).max_iters(200))
+                    .add_observer(observer, ObserverMode::Always)
+                    .run()
+                    .map(|r| {
+                        let s = r.state();
+                        let jac = s.get_param().cloned().zip(s.get_jacobian().cloned());
+                        (s.get_best_cost(), termination_of(s), jac)
+                    })
+            }
+        };
+        match outcome {
+            Ok((cost, end, jac)) => {
+                acc.starts.push(StartResult {
+                    from: self.space.named(u0),
+                    best_cost: cost,
+                    termination: end.termination.clone(),
+                    reached: end.best_u.as_ref().map(|u| self.space.named(u)),
+                });
+                acc.ended.converged |= end.converged;
+                acc.ended.termination = end.termination;
+                acc.last_jacobian = jac.or(acc.last_jacobian.take());
+                Ok(true)
+            }
+            Err(e) => {
+                let Some(stop) = e.downcast_ref::<Stop>().copied() else {
+                    return Err(CalibError::Solver(e.to_string()));
+                };
+                acc.starts.push(StartResult {
+                    from: self.space.named(u0),
+                    best_cost: f64::NAN,
+                    termination: stop.to_string(),
+                    reached: None,
+                });
+                acc.ended = Ended {
+                    termination: stop.to_string(),
+                    converged: false,
+                    best_u: None,
+                };
+                Ok(false)
+            }
+        }
+    }
+
+    fn finish(
+        &self,
+        f: &StartContext<'_>,
+        acc: &Starts,
+        started: Instant,
+    ) -> Result<Calibration, CalibError> {
         let (best, failures, last_failure, stopped) = {
             let log = f
                 .log
@@ -265,8 +295,8 @@ impl Calibrator<'_> {
             });
         };
         let mut warnings = Vec::new();
-        let jac = match f.last_jacobian {
-            Some((u, jac)) if u == best.u => Some(jac),
+        let jac = match &acc.last_jacobian {
+            Some((u, jac)) if *u == best.u => Some(jac.clone()),
             _ => self.jacobian_at(f.control, f.residuals, &best),
         };
         let dv_du = self.space.derivative(&best.u);
@@ -309,7 +339,8 @@ impl Calibrator<'_> {
             let named = self.space.named(&best.u);
             let n = best.residuals.len().saturating_sub(self.space.len()).max(1);
             let sigma2 = best.cost / n as f64;
-            let (rivals, text) = identify::rival_minima(&f.starts, &named, (best.cost, sigma2), id);
+            let (rivals, text) =
+                identify::rival_minima(&acc.starts, &named, (best.cost, sigma2), id);
             if !rivals.is_empty() {
                 id.identifiable = false;
                 id.equally_good_starts = rivals;
@@ -322,8 +353,8 @@ impl Calibrator<'_> {
                 last_failure.unwrap_or_default()
             ));
         }
-        if !f.ended.converged {
-            warnings.push(format!("not converged: {}", f.ended.termination));
+        if !acc.ended.converged {
+            warnings.push(format!("not converged: {}", acc.ended.termination));
         }
         let figures = Figures::of(f.residuals, &best.residuals, &best.curve);
         Ok(Calibration {
@@ -343,11 +374,11 @@ impl Calibrator<'_> {
             cost: best.cost,
             evaluations: f.control.evaluations(),
             failed_evaluations: failures,
-            wall_s: f.started.elapsed().as_secs_f64(),
-            converged: f.ended.converged,
-            termination: f.ended.termination,
+            wall_s: started.elapsed().as_secs_f64(),
+            converged: acc.ended.converged,
+            termination: acc.ended.termination.clone(),
             warnings,
-            starts: f.starts,
+            starts: acc.starts.clone(),
             curve_fit: best.curve,
             curve_measured: self.measured[0].points(),
             measured: self.measured[0].summary(),
@@ -424,14 +455,38 @@ impl Calibrator<'_> {
     }
 }
 
-struct FitEnd<'a> {
-    control: &'a Control,
+/// What every start of one fit shares.
+struct StartContext<'a> {
     residuals: &'a Targets,
+    control: &'a Control,
     log: &'a Arc<Mutex<Log>>,
+    sink: &'a ProgressSink,
+}
+
+/// What the starts of one fit have left: each one's end, how the last ended, and the last
+/// Jacobian (reused when it was made at the best point).
+#[derive(Default)]
+struct Starts {
     starts: Vec<StartResult>,
     ended: Ended,
     last_jacobian: Option<(Vec<f64>, Vec<Vec<f64>>)>,
-    started: Instant,
+}
+
+/// A point a profile's far probe found better than the optimum (Δχ² < 0), as a start.
+fn better_point(result: &Calibration, space: &Space) -> Option<(String, Vec<f64>)> {
+    let profile = result.identifiability.as_ref()?.profile.as_ref()?;
+    let (key, basin) = profile
+        .second_basin
+        .iter()
+        .filter_map(|(k, b)| b.as_ref().map(|b| (k, b)))
+        .filter(|(_, b)| b.dchi2 < 0.0)
+        .min_by(|a, b| a.1.dchi2.total_cmp(&b.1.dchi2))?;
+    let values: Option<Vec<f64>> = space
+        .specs
+        .iter()
+        .map(|s| basin.parameters.get(s.param.key()).copied())
+        .collect();
+    Some((key.clone(), space.unbounded(&values?)))
 }
 
 fn termination_of<I: State<Param = Vec<f64>>>(state: &I) -> Ended {

@@ -72,7 +72,7 @@ pub fn undetermined(id: &Identifiability, fitted: &BTreeMap<String, Fitted>) -> 
     };
     let mut out = Vec::new();
     for (key, basin) in &profile.second_basin {
-        if let Some((value, dchi2)) = basin {
+        if let Some(crate::profile::Basin { value, dchi2, .. }) = basin {
             let at = fitted.get(key).map_or(f64::NAN, |f| f.value);
             out.push(format!(
                 "not identifiable: the profile of {key} is back within the noise at {value:.4} \

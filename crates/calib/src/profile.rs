@@ -39,9 +39,20 @@ pub struct Profile {
     /// [`EQUALLY_GOOD_DCHI2`] of the optimum: `(value, Δχ²)`, a second basin (another crack
     /// path) or a profile far from quadratic. The interval alone then understates what the
     /// data allow.
-    pub second_basin: BTreeMap<String, Option<(f64, f64)>>,
+    pub second_basin: BTreeMap<String, Option<Basin>>,
     /// Forward runs the profiles took.
     pub runs: usize,
+}
+
+/// A far profile point back within the noise of the optimum.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Basin {
+    /// The profiled parameter's value there (key's unit).
+    pub value: f64,
+    /// Δχ² over the optimum (negative: better than the optimum the fit reached).
+    pub dchi2: f64,
+    /// Every parameter's value there (the others re-optimised).
+    pub parameters: BTreeMap<String, f64>,
 }
 
 /// Largest Δχ² at which a point fits as well as the optimum within the noise (about two
@@ -99,8 +110,8 @@ impl Walker<'_, '_> {
         out
     }
 
-    /// Δχ² of the profile at ln vₖ = ln vₖ* + t.
-    fn rise(&mut self, k: usize, t: f64) -> Result<f64, Short> {
+    /// Δχ² of the profile at ln vₖ = ln vₖ* + t, with the point it was reached at (u).
+    fn rise(&mut self, k: usize, t: f64) -> Result<(f64, Vec<f64>), Short> {
         let spec = &self.space.specs[k];
         let mut values = self.space.values(self.at.u);
         values[k] *= t.exp();
@@ -115,14 +126,17 @@ impl Walker<'_, '_> {
         for (x, d) in u.iter_mut().zip(self.step_others(k, &moved)) {
             *x += d;
         }
-        let mut best = f64::INFINITY;
+        let mut best = (f64::INFINITY, u.clone());
         for run in 0..RUNS_PER_POINT {
             self.runs += 1;
             let r = self
                 .objective
                 .residual_vector(&u)
                 .map_err(|_| Short::Stopped)?;
-            best = best.min(r.iter().map(|x| x * x).sum());
+            let cost: f64 = r.iter().map(|x| x * x).sum();
+            if cost < best.0 {
+                best = (cost, u.clone());
+            }
             if run + 1 < RUNS_PER_POINT && self.space.len() > 1 {
                 for (x, d) in u.iter_mut().zip(self.step_others(k, &r)) {
                     *x += d;
@@ -131,16 +145,24 @@ impl Walker<'_, '_> {
                 break;
             }
         }
-        Ok((best - self.at.cost) / self.at.sigma2)
+        Ok(((best.0 - self.at.cost) / self.at.sigma2, best.1))
     }
 
     /// A far probe on one side past the crossing `t`: the first point back within
     /// [`EQUALLY_GOOD_DCHI2`], as (t, Δχ²).
-    fn far(&mut self, k: usize, sign: f64, t: f64) -> Result<Option<(f64, f64)>, Short> {
+    fn far(&mut self, k: usize, sign: f64, t: f64) -> Result<Option<Basin>, Short> {
         for m in FAR_PROBES {
             let at = sign * (m * t).max(m * 0.05 / FAR_PROBES[0]);
             match self.rise(k, at) {
-                Ok(d) if d <= EQUALLY_GOOD_DCHI2 => return Ok(Some((at, d))),
+                Ok((d, u)) if d <= EQUALLY_GOOD_DCHI2 => {
+                    let parameters = self.space.named(&u);
+                    let value = self.space.values(&u)[k];
+                    return Ok(Some(Basin {
+                        value,
+                        dchi2: d,
+                        parameters,
+                    }));
+                }
                 Ok(_) | Err(Short::Bound) => {}
                 Err(Short::Stopped) => return Err(Short::Stopped),
             }
@@ -152,7 +174,7 @@ impl Walker<'_, '_> {
     fn side(&mut self, k: usize, sign: f64, t0: f64) -> Result<f64, Short> {
         let mut t = t0;
         for _ in 0..POINTS_PER_SIDE {
-            let d = self.rise(k, sign * t)?;
+            let (d, _) = self.rise(k, sign * t)?;
             if (d - 1.0).abs() <= CLOSE_ENOUGH {
                 break;
             }
@@ -188,11 +210,8 @@ pub fn profile(
         let key = spec.param.key().to_string();
         let mut basin = None;
         for (sign, side) in [(1.0, &sides[0]), (-1.0, &sides[1])] {
-            if let (Ok(t), None) = (side, basin) {
-                basin = walker
-                    .far(k, sign, *t)
-                    .ok()?
-                    .map(|(t, d)| (values[k] * t.exp(), d));
+            if let (Ok(t), None) = (side, &basin) {
+                basin = walker.far(k, sign, *t).ok()?;
             }
         }
         out.second_basin.insert(key.clone(), basin);

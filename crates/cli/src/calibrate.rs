@@ -301,8 +301,8 @@ fn print_identifiability(id: &Identifiability) {
                 (Some([lo, hi]), Some(w)) => format!("{lo:.4} – {hi:.4} (±{:.2} %)", 100.0 * w),
                 _ => "not bounded within the parameter's bounds".to_string(),
             };
-            let basin = p.second_basin[key].map_or(String::new(), |(v, d)| {
-                format!("  second basin at {v:.4} (Δχ² {d:.1})")
+            let basin = p.second_basin[key].as_ref().map_or(String::new(), |b| {
+                format!("  second basin at {:.4} (Δχ² {:.1})", b.value, b.dchi2)
             });
             println!("  {key:<30} {text}{basin}");
         }
