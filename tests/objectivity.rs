@@ -23,6 +23,9 @@ fn sweep(name: &str, radii_mm: &[f64], max_cmod_mm: f64) -> Vec<(f64, f64, f64)>
                 format!("loading.max_cmod_mm={max_cmod_mm}"),
             ];
             let s = summary(name, &set);
+            // `"auto"` picks the reduced level here; a silent fallback to the full level
+            // would pass the curve checks, only slower, and hide a regression.
+            assert_eq!(s.solver, "quasi-static reduced", "{name} R = {r} mm");
             println!(
                 "{name} R = {r} mm: peak {:.1} N at CMOD {:.4} mm",
                 s.peak_force_n, s.cmod_at_peak_mm

@@ -96,7 +96,12 @@ impl IntoResponse for Problem {
 
 impl From<fracfit_store::StoreError> for Problem {
     fn from(e: fracfit_store::StoreError) -> Self {
-        Self::internal(e)
+        match e {
+            fracfit_store::StoreError::QueueFull(_) => {
+                Self::new(StatusCode::SERVICE_UNAVAILABLE, "queue-full", e.to_string())
+            }
+            e => Self::internal(e),
+        }
     }
 }
 

@@ -40,6 +40,31 @@ async fn regression_identical_concurrent_uploads_got_a_500() {
     service.stop().await;
 }
 
+/// A long calibration that takes the only worker, so what comes next stays queued; its id.
+async fn occupy_the_worker(app: &axum::Router) -> i64 {
+    let experiment = upload_synthetic(app).await;
+    let long = json!({
+        "experiment_id": experiment, "scene": "dct_homogeneous", "set": ["packing.radius_mm=1.0"],
+        "solver": "nelder-mead", "max_evals": 2000,
+    });
+    let busy = post_json(app, "/v1/calibrations", long).await;
+    let busy = busy.body["id"].as_i64().expect("id");
+    let uri = format!("/v1/calibrations/{busy}");
+    wait_for(app, &uri, state_is("running")).await;
+    busy
+}
+
+/// Cancels the calibration that held the worker and waits until it stopped.
+async fn release_the_worker(app: &axum::Router, busy: i64) {
+    post_json(app, &format!("/v1/calibrations/{busy}/cancel"), json!({})).await;
+    wait_for(
+        app,
+        &format!("/v1/calibrations/{busy}"),
+        state_is("cancelled"),
+    )
+    .await;
+}
+
 /// Concurrent submissions with one Idempotency-Key queue one job and all get it; a retry
 /// after the queue filled gets its job too, not a 503.
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
@@ -49,20 +74,7 @@ async fn regression_concurrent_submissions_with_one_idempotency_key_got_a_500() 
         ..Limits::default()
     };
     let (service, app) = serve_at(&db_path(), 1, limits).await;
-    // A long calibration takes the only worker, so what comes next stays queued.
-    let experiment = upload_synthetic(&app).await;
-    let long = json!({
-        "experiment_id": experiment, "scene": "dct_homogeneous", "set": ["packing.radius_mm=1.0"],
-        "solver": "nelder-mead", "max_evals": 2000,
-    });
-    let busy = post_json(&app, "/v1/calibrations", long).await;
-    let busy = busy.body["id"].as_i64().expect("id");
-    wait_for(
-        &app,
-        &format!("/v1/calibrations/{busy}"),
-        state_is("running"),
-    )
-    .await;
+    let busy = occupy_the_worker(&app).await;
     let sim = json!({"scene": "seb_gregoire2013", "set": ["packing.radius_mm=1.0"]})
         .to_string()
         .into_bytes();
@@ -99,13 +111,74 @@ async fn regression_concurrent_submissions_with_one_idempotency_key_got_a_500() 
     let retry = submit("lab-7").await.expect("task");
     assert_eq!(retry.status, StatusCode::ACCEPTED, "{}", retry.text);
     assert_eq!(retry.body["id"].as_i64(), Some(ids[0]));
-    post_json(&app, &format!("/v1/calibrations/{busy}/cancel"), json!({})).await;
-    wait_for(
-        &app,
-        &format!("/v1/calibrations/{busy}"),
-        state_is("cancelled"),
-    )
-    .await;
+    release_the_worker(&app, busy).await;
+    service.stop().await;
+}
+
+/// Submissions with one Idempotency-Key racing against a queue one short of full: each looked
+/// the key up (not there yet), then one filled the queue and the others found no room and got
+/// a 503 instead of the job their key names. Every one must get that job; an unkeyed
+/// submission after them gets the 503, and the queue never holds more than its limit.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn regression_a_keyed_submission_racing_its_twin_on_a_nearly_full_queue_got_a_503() {
+    let limits = Limits {
+        max_queued: 2,
+        ..Limits::default()
+    };
+    let (service, app) = serve_at(&db_path(), 1, limits).await;
+    // One queued simulation behind the busy worker leaves room for one.
+    let busy = occupy_the_worker(&app).await;
+    let first = json!({"scene": "seb_gregoire2013", "set": ["packing.radius_mm=1.0"]});
+    let r = post_json(&app, "/v1/simulations", first).await;
+    assert_eq!(r.status, StatusCode::ACCEPTED, "{}", r.text);
+    let sim = json!({"scene": "seb_gregoire2013", "set": ["packing.radius_mm=1.25"]})
+        .to_string()
+        .into_bytes();
+    let auth = format!("Bearer {TOKEN}");
+    let submit = |key: Option<&'static str>| {
+        let (app, sim, auth) = (app.clone(), sim.clone(), auth.clone());
+        tokio::spawn(async move {
+            let mut headers = vec![
+                ("content-type", "application/json"),
+                ("authorization", auth.as_str()),
+            ];
+            if let Some(k) = key {
+                headers.push(("idempotency-key", k));
+            }
+            call_with(&app, Method::POST, "/v1/simulations", &headers, sim).await
+        })
+    };
+    let tasks: Vec<_> = (0..12).map(|_| submit(Some("lab-12"))).collect();
+    let mut ids = Vec::new();
+    for task in tasks {
+        let r = task.await.expect("task");
+        assert_eq!(r.status, StatusCode::ACCEPTED, "{}", r.text);
+        ids.push(r.body["id"].as_i64().expect("an id"));
+    }
+    ids.dedup();
+    assert_eq!(ids.len(), 1, "one job for one key: {ids:?}");
+    let full = submit(None).await.expect("task");
+    assert_eq!(
+        full.status,
+        StatusCode::SERVICE_UNAVAILABLE,
+        "{}",
+        full.text
+    );
+    assert_eq!(
+        full.body["type"]
+            .as_str()
+            .map(|t| t.ends_with("queue-full")),
+        Some(true),
+        "{}",
+        full.text
+    );
+    let queued = service.state.store.counts().await.expect("counts");
+    let queued = queued
+        .iter()
+        .find(|(s, _)| *s == fracfit_store::JobState::Queued)
+        .map_or(0, |c| c.1);
+    assert_eq!(queued, 2);
+    release_the_worker(&app, busy).await;
     service.stop().await;
 }
 
@@ -211,6 +284,7 @@ async fn regression_a_job_naming_an_example_stored_only_the_name() {
             spec: &spec,
             idempotency_key: None,
             max_attempts: 3,
+            max_queued: None,
         })
         .await
         .expect("queued");

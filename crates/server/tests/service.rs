@@ -23,6 +23,7 @@ async fn enqueue_simulation(store: &fracfit_store::Store, spec: &Value) -> fracf
             spec,
             idempotency_key: None,
             max_attempts: 3,
+            max_queued: None,
         })
         .await
         .expect("queued")

@@ -42,6 +42,9 @@ pub enum StoreError {
     /// A row that should exist does not.
     #[error("{0} not found")]
     NotFound(String),
+    /// The queue already holds its most jobs.
+    #[error("{0} jobs are queued; try again later")]
+    QueueFull(i64),
 }
 
 /// The content hash of stored bytes: sha256, lower-case hex.

@@ -12,9 +12,11 @@ impl Store {
     /// (`false`: nothing new was queued). One `INSERT … ON CONFLICT DO NOTHING`, so
     /// concurrent submissions with one key queue one job and all get it.
     pub async fn enqueue(&self, j: NewJob<'_>) -> Result<(Job, bool), StoreError> {
+        // One statement: the room check and the insert cannot be split by another submission.
         let row = sqlx::query(sqlx::AssertSqlSafe(format!(
             "INSERT INTO jobs (kind, state, max_attempts, created_at_ms, experiment_id, scene_id, \
-             spec_json, idempotency_key) VALUES (?, 'queued', ?, ?, ?, ?, ?, ?) \
+             spec_json, idempotency_key) SELECT ?, 'queued', ?, ?, ?, ?, ?, ? \
+             WHERE ? IS NULL OR (SELECT COUNT(*) FROM jobs WHERE state = 'queued') < ? \
              ON CONFLICT (idempotency_key) DO NOTHING RETURNING {JOB_COLUMNS}"
         )))
         .bind(j.kind.as_str())
@@ -24,20 +26,23 @@ impl Store {
         .bind(j.scene_id)
         .bind(j.spec.to_string())
         .bind(j.idempotency_key)
+        .bind(j.max_queued)
+        .bind(j.max_queued)
         .fetch_optional(&self.pool)
         .await?;
         if let Some(r) = row {
             return Ok((job_of(&r)?, true));
         }
-        // Only a key can conflict: the insert without one always returns its row.
-        let Some(key) = j.idempotency_key else {
-            return Err(StoreError::NotFound("the job just queued".into()));
-        };
-        match self.job_by_idempotency_key(key).await? {
-            Some(found) => Ok((found, false)),
-            None => Err(StoreError::NotFound(format!(
-                "job with idempotency key {key}"
-            ))),
+        // No row: the key was taken (its job is the answer, full queue or not), or the queue
+        // is full.
+        if let Some(key) = j.idempotency_key
+            && let Some(found) = self.job_by_idempotency_key(key).await?
+        {
+            return Ok((found, false));
+        }
+        match j.max_queued {
+            Some(max) => Err(StoreError::QueueFull(max)),
+            None => Err(StoreError::NotFound("the job just queued".into())),
         }
     }
 
@@ -190,5 +195,66 @@ impl Store {
         .fetch_all(&self.pool)
         .await?;
         rows.iter().map(job_of).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::{JobKind, JobState, NewJob, Store, StoreError};
+
+    fn job<'a>(spec: &'a serde_json::Value, key: Option<&'a str>) -> NewJob<'a> {
+        NewJob {
+            kind: JobKind::Simulation,
+            experiment_id: None,
+            scene_id: None,
+            spec,
+            idempotency_key: key,
+            max_attempts: 3,
+            max_queued: Some(2),
+        }
+    }
+
+    async fn queued(store: &Store) -> i64 {
+        let counts = store.counts().await.expect("counts");
+        counts
+            .iter()
+            .find(|(s, _)| *s == JobState::Queued)
+            .map_or(0, |c| c.1)
+    }
+
+    /// The room check is part of the insert: 16 concurrent submissions against room for two
+    /// queue two and are refused as full, never a third; a key already queued still gets its
+    /// job when the queue is full. (The API checked the room, then inserted: submissions
+    /// racing between the two could pass the check together.)
+    #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+    async fn regression_the_queue_limit_was_checked_apart_from_the_insert() {
+        let path = std::env::temp_dir().join(format!(
+            "fracfit-queue-limit-{}-{}.db",
+            std::process::id(),
+            crate::clock::now_ms()
+        ));
+        let store = Store::open(&path).await.expect("store");
+        let spec = serde_json::json!({"scene": "dct_homogeneous"});
+        let (keyed, created) = store.enqueue(job(&spec, Some("k"))).await.expect("first");
+        assert!(created);
+        let tasks: Vec<_> = (0..16)
+            .map(|_| {
+                let (store, spec) = (store.clone(), spec.clone());
+                tokio::spawn(async move { store.enqueue(job(&spec, None)).await.map(|j| j.1) })
+            })
+            .collect();
+        let (mut ok, mut full) = (0, 0);
+        for t in tasks {
+            match t.await.expect("task") {
+                Ok(true) => ok += 1,
+                Err(StoreError::QueueFull(2)) => full += 1,
+                other => panic!("unexpected {other:?}"),
+            }
+        }
+        assert_eq!((ok, full), (1, 15));
+        assert_eq!(queued(&store).await, 2);
+        let (again, created) = store.enqueue(job(&spec, Some("k"))).await.expect("retry");
+        assert_eq!((again.id, created), (keyed.id, false));
+        let _ = std::fs::remove_file(&path);
     }
 }

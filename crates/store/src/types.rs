@@ -178,6 +178,9 @@ pub struct NewJob<'a> {
     pub idempotency_key: Option<&'a str>,
     /// Interrupted runs allowed.
     pub max_attempts: i64,
+    /// Most queued jobs: checked in the insert itself, so concurrent submissions cannot pass
+    /// it together; none for no limit.
+    pub max_queued: Option<i64>,
 }
 
 /// A progress event of a job.

@@ -126,7 +126,16 @@ async fn submit<T: Serialize>(
     {
         return same_kind(job, kind).map(accepted);
     }
-    queue_has_room(&app.store, app.limits.max_queued).await?;
+    // A cheap early answer for a full queue (nothing stored); the insert checks again.
+    if let Err(full) = queue_has_room(&app.store, app.limits.max_queued).await {
+        // A submission with the same key may have filled the queue since the lookup above.
+        if let Some(k) = key.as_deref()
+            && let Some(job) = app.store.job_by_idempotency_key(k).await?
+        {
+            return same_kind(job, kind).map(accepted);
+        }
+        return Err(full);
+    }
     let spec = serde_json::to_value(request).map_err(Problem::internal)?;
     let scene_id = Some(app.store.insert_scene(&scene).await?);
     let (job, created) = app
@@ -138,6 +147,7 @@ async fn submit<T: Serialize>(
             spec: &spec,
             idempotency_key: key.as_deref(),
             max_attempts: 3,
+            max_queued: Some(app.limits.max_queued),
         })
         .await?;
     let job = same_kind(job, kind)?;
