@@ -40,11 +40,7 @@ fn twin(strength_mpa: f64, gf_j_m2: f64, seed: u64) -> MeasuredCurve {
 /// The joint fit of `curves`, from the base scene's values as the initial guess.
 fn fit(curves: &[MeasuredCurve]) -> Calibration {
     let guess = base();
-    let final_cmod_mm = curves
-        .iter()
-        .map(|c| c.summary().final_cmod_mm)
-        .fold(0.0, f64::max);
-    let forward = SceneForward::new(&guess, final_cmod_mm);
+    let forward = SceneForward::for_curves(&guess, curves);
     let space = Space::new(
         &guess,
         &[Param::Strength, Param::FractureEnergy],

@@ -323,10 +323,18 @@ impl Calibrator<'_> {
             .as_ref()
             .and_then(|j| identifiability(j, &best.residuals, &dv_du, &values, &keys));
         if let (Some(id), Some(jac)) = (information.as_mut(), jac.as_ref()) {
+            // `identifiability` answers only with residual degrees of freedom (n > p).
+            let sigma2 = best.cost / (best.residuals.len() - self.space.len()) as f64;
             let guess: Vec<Option<f64>> = (0..values.len())
                 .map(|k| uncertainty.as_ref().map(|u| u.std_error[k] / values[k]))
                 .collect();
-            id.profile = self.profiles(f.control, f.residuals, &best, jac, &guess);
+            let at = profile::Optimum {
+                u: &best.u,
+                cost: best.cost,
+                sigma2,
+                jac,
+            };
+            id.profile = self.profiles(f.control, f.residuals, &at, &guess);
             if id.profile.is_none() {
                 warnings.push(
                     "no profile-likelihood intervals: stopped (cancel or time budget); the \
@@ -334,17 +342,12 @@ impl Calibrator<'_> {
                         .into(),
                 );
             }
-            id.settle();
-            warnings.extend(identify::undetermined(id, &parameters));
             let named = self.space.named(&best.u);
-            let n = best.residuals.len().saturating_sub(self.space.len()).max(1);
-            let sigma2 = best.cost / n as f64;
             let (rivals, text) =
                 identify::rival_minima(&acc.starts, &named, (best.cost, sigma2), id);
-            if !rivals.is_empty() {
-                id.identifiable = false;
-                id.equally_good_starts = rivals;
-            }
+            id.equally_good_starts = rivals;
+            id.settle();
+            warnings.extend(identify::undetermined(id, &parameters));
             warnings.extend(text);
         }
         if failures > 0 {
@@ -412,25 +415,14 @@ impl Calibrator<'_> {
         &self,
         control: &Control,
         residuals: &Targets,
-        best: &crate::objective::Best,
-        jac: &[Vec<f64>],
+        at: &profile::Optimum<'_>,
         guess: &[Option<f64>],
     ) -> Option<profile::Profile> {
-        let (n, p) = (best.residuals.len(), self.space.len());
-        if n <= p {
-            return None;
-        }
         let mut own = control.child();
         own.max_evaluations = usize::MAX;
         let log = Arc::new(Mutex::new(Log::default()));
         let objective = Objective::new(self.forward, &self.space, residuals, own, log);
-        let at = profile::Optimum {
-            u: &best.u,
-            cost: best.cost,
-            sigma2: best.cost / (n - p) as f64,
-            jac,
-        };
-        profile::profile(&objective, &self.space, &at, guess)
+        profile::profile(&objective, &self.space, at, guess)
     }
 
     fn fitted(&self, values: &[f64], u: Option<&Uncertainty>) -> BTreeMap<String, Fitted> {

@@ -5,6 +5,7 @@ use std::sync::Mutex;
 use fracfit_specimen::Scene;
 use fracfit_specimen::simulate::{CondensationCache, simulate_cached};
 
+use crate::curve::MeasuredCurve;
 use crate::params::Space;
 
 /// Fewest steps a forward run takes over the measured CMOD range.
@@ -61,6 +62,16 @@ impl SceneForward {
             cache: Mutex::new(CondensationCache::default()),
             last: Mutex::new(None),
         }
+    }
+
+    /// A forward model of `scene` that runs to the last CMOD of any of `curves` (the
+    /// measured curves of one fit: one, or replicates).
+    pub fn for_curves(scene: &Scene, curves: &[MeasuredCurve]) -> Self {
+        let final_cmod_mm = curves
+            .iter()
+            .map(|c| c.summary().final_cmod_mm)
+            .fold(0.0, f64::max);
+        Self::new(scene, final_cmod_mm)
     }
 
     /// The last successful run's model and solver.

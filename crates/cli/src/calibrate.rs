@@ -121,11 +121,7 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
             describe(path, curve);
         }
     }
-    let final_cmod_mm = measured
-        .iter()
-        .map(|c| c.summary().final_cmod_mm)
-        .fold(0.0, f64::max);
-    let forward = SceneForward::new(&scene, final_cmod_mm);
+    let forward = SceneForward::for_curves(&scene, &measured);
     let quiet = args.quiet;
     let sink: ProgressSink = Arc::new(move |p: &Progress| {
         if !quiet {

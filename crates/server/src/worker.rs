@@ -199,11 +199,7 @@ fn calibration(store: &Store, handle: &Handle, job: &Job, cancel: &Arc<AtomicBoo
             Err(why) => return Outcome::Failed(why),
         }
     }
-    let final_cmod_mm = curves
-        .iter()
-        .map(|c| c.summary().final_cmod_mm)
-        .fold(0.0, f64::max);
-    let forward = SceneForward::new(&plan.scene, final_cmod_mm);
+    let forward = SceneForward::for_curves(&plan.scene, &curves);
     let budget = match fracfit_calib::calibrate::time_budget(plan.config.time_budget_s) {
         Ok(b) => b,
         Err(e) => return Outcome::Failed(e.to_string()),

@@ -4,7 +4,7 @@ mod common;
 
 use axum::http::{Method, StatusCode, header};
 use fracfit_server::api::Limits;
-use serde_json::json;
+use serde_json::{Value, json};
 
 use common::*;
 
@@ -65,6 +65,27 @@ async fn release_the_worker(app: &axum::Router, busy: i64) {
     .await;
 }
 
+/// `POST /v1/simulations` of `sim` on its own task (so several race), with an optional
+/// Idempotency-Key.
+fn spawn_simulation(
+    app: &axum::Router,
+    sim: &Value,
+    key: Option<&'static str>,
+) -> tokio::task::JoinHandle<Reply> {
+    let (app, body) = (app.clone(), sim.to_string().into_bytes());
+    tokio::spawn(async move {
+        let auth = format!("Bearer {TOKEN}");
+        let mut headers = vec![
+            ("content-type", "application/json"),
+            ("authorization", auth.as_str()),
+        ];
+        if let Some(k) = key {
+            headers.push(("idempotency-key", k));
+        }
+        call_with(&app, Method::POST, "/v1/simulations", &headers, body).await
+    })
+}
+
 /// Concurrent submissions with one Idempotency-Key queue one job and all get it; a retry
 /// after the queue filled gets its job too, not a 503.
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
@@ -75,21 +96,8 @@ async fn regression_concurrent_submissions_with_one_idempotency_key_got_a_500() 
     };
     let (service, app) = serve_at(&db_path(), 1, limits).await;
     let busy = occupy_the_worker(&app).await;
-    let sim = json!({"scene": "seb_gregoire2013", "set": ["packing.radius_mm=1.0"]})
-        .to_string()
-        .into_bytes();
-    let auth = format!("Bearer {TOKEN}");
-    let submit = |key: &'static str| {
-        let (app, sim, auth) = (app.clone(), sim.clone(), auth.clone());
-        tokio::spawn(async move {
-            let headers = [
-                ("content-type", "application/json"),
-                ("idempotency-key", key),
-                ("authorization", auth.as_str()),
-            ];
-            call_with(&app, Method::POST, "/v1/simulations", &headers, sim).await
-        })
-    };
+    let sim = json!({"scene": "seb_gregoire2013", "set": ["packing.radius_mm=1.0"]});
+    let submit = |key: &'static str| spawn_simulation(&app, &sim, Some(key));
     let mut ids = Vec::new();
     for task in (0..6).map(|_| submit("lab-7")).collect::<Vec<_>>() {
         let r = task.await.expect("task");
@@ -131,23 +139,8 @@ async fn regression_a_keyed_submission_racing_its_twin_on_a_nearly_full_queue_go
     let first = json!({"scene": "seb_gregoire2013", "set": ["packing.radius_mm=1.0"]});
     let r = post_json(&app, "/v1/simulations", first).await;
     assert_eq!(r.status, StatusCode::ACCEPTED, "{}", r.text);
-    let sim = json!({"scene": "seb_gregoire2013", "set": ["packing.radius_mm=1.25"]})
-        .to_string()
-        .into_bytes();
-    let auth = format!("Bearer {TOKEN}");
-    let submit = |key: Option<&'static str>| {
-        let (app, sim, auth) = (app.clone(), sim.clone(), auth.clone());
-        tokio::spawn(async move {
-            let mut headers = vec![
-                ("content-type", "application/json"),
-                ("authorization", auth.as_str()),
-            ];
-            if let Some(k) = key {
-                headers.push(("idempotency-key", k));
-            }
-            call_with(&app, Method::POST, "/v1/simulations", &headers, sim).await
-        })
-    };
+    let sim = json!({"scene": "seb_gregoire2013", "set": ["packing.radius_mm=1.25"]});
+    let submit = |key: Option<&'static str>| spawn_simulation(&app, &sim, key);
     let tasks: Vec<_> = (0..12).map(|_| submit(Some("lab-12"))).collect();
     let mut ids = Vec::new();
     for task in tasks {
