@@ -78,10 +78,17 @@ paths:
         '404': { $ref: '#/components/responses/Problem' }
   /v1/calibrations/{id}/events:
     get:
-      summary: Server-sent events, one `progress` per optimiser iteration, then `end`
-      parameters: [ { $ref: '#/components/parameters/Id' } ]
+      summary: Server-sent events, one `progress` per optimiser iteration (its `id` the event's id), then `end`
+      description: >-
+        Events are read from the store, so any API process streams what any worker wrote. A
+        reconnecting client sends `Last-Event-ID` (browsers' EventSource does so itself) and
+        gets only the events after it.
+      parameters:
+        - { $ref: '#/components/parameters/Id' }
+        - { name: Last-Event-ID, in: header, required: false, description: The id of the last event received, schema: { type: integer, minimum: 0 } }
       responses:
         '200': { description: An event stream, content: { text/event-stream: { schema: { type: string } } } }
+        '400': { $ref: '#/components/responses/Problem' }
         '404': { $ref: '#/components/responses/Problem' }
   /v1/calibrations/{id}/cancel:
     post:
@@ -233,7 +240,8 @@ components:
         id: { type: integer }
         kind: { type: string, enum: [calibration, simulation] }
         state: { type: string, enum: [queued, running, succeeded, failed, cancelled] }
-        attempts: { type: integer, description: Runs interrupted by a stopped server }
+        attempts: { type: integer, description: "Runs interrupted: its worker was killed or its machine lost, and its lease ran out" }
+        worker: { type: [string, 'null'], description: "The worker that claimed it last (host:pid:thread)" }
         created_at: { type: string, format: date-time }
         started_at: { type: [string, 'null'], format: date-time }
         finished_at: { type: [string, 'null'], format: date-time }

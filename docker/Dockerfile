@@ -1,5 +1,6 @@
 # fracfit service image: `docker build -f docker/Dockerfile -t fracfit .` from the repository root,
-# then `docker run -p 8080:8080 -v fracfit-data:/data fracfit`.
+# then `docker run -p 8080:8080 -v fracfit-data:/data fracfit` (SQLite in the volume; see
+# compose.yaml for PostgreSQL with separate API and worker services).
 FROM rust:1.95-slim-bookworm AS build
 WORKDIR /src
 COPY . .

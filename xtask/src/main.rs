@@ -1,6 +1,7 @@
 //! `cargo xtask test [ARGS…]`: the README's test command. On a fresh Debian machine with Rust,
 //! it installs the system packages the tests need (Debian's `chromium` and `chromium-driver`,
-//! for the dashboard's headless-browser test), saying what and why, with `sudo` when not
+//! for the dashboard's headless-browser test; `postgresql`, whose server binaries the store
+//! tests run as a throwaway cluster), saying what and why, with `sudo` when not
 //! root; then it runs `cargo test --workspace --release [ARGS…]` and closes with one line
 //! over every test binary: `total: N passed, M failed`.
 //!
@@ -14,6 +15,9 @@ use std::process::{Command, ExitCode, Stdio};
 struct Need {
     package: &'static str,
     command: &'static str,
+    /// Where the command is when it is not on the PATH: `DIR/<version>/bin/COMMAND`
+    /// (PostgreSQL's server binaries on Debian).
+    versioned_under: Option<&'static str>,
     why: &'static str,
 }
 
@@ -21,12 +25,20 @@ const NEEDS: &[Need] = &[
     Need {
         package: "chromium",
         command: "chromium",
+        versioned_under: None,
         why: "the dashboard test drives a real headless browser",
     },
     Need {
         package: "chromium-driver",
         command: "chromedriver",
+        versioned_under: None,
         why: "the dashboard test talks WebDriver to that browser",
+    },
+    Need {
+        package: "postgresql",
+        command: "initdb",
+        versioned_under: Some("/usr/lib/postgresql"),
+        why: "the store's tests and the scale-out test start a throwaway PostgreSQL cluster",
     },
 ];
 
@@ -51,6 +63,18 @@ fn main() -> ExitCode {
 fn has(command: &str) -> bool {
     std::env::var_os("PATH")
         .is_some_and(|path| std::env::split_paths(&path).any(|dir| dir.join(command).is_file()))
+}
+
+/// True if what `n` needs is installed.
+fn present(n: &Need) -> bool {
+    match n.versioned_under {
+        None => has(n.command),
+        Some(dir) => std::fs::read_dir(dir).is_ok_and(|versions| {
+            versions
+                .filter_map(Result::ok)
+                .any(|v| v.path().join("bin").join(n.command).is_file())
+        }),
+    }
 }
 
 fn is_root() -> bool {
@@ -88,14 +112,14 @@ fn installer(
 
 /// Installs the missing packages with apt-get, or says why it cannot.
 fn install_missing() -> Result<(), String> {
-    let missing: Vec<&Need> = NEEDS.iter().filter(|n| !has(n.command)).collect();
+    let missing: Vec<&Need> = NEEDS.iter().filter(|n| !present(n)).collect();
     if missing.is_empty() {
         return Ok(());
     }
     let names: Vec<&str> = missing.iter().map(|n| n.package).collect();
     for n in &missing {
         println!(
-            "xtask: installing Debian's `{}` (no `{}` on the PATH): {}",
+            "xtask: installing Debian's `{}` (no `{}` found): {}",
             n.package, n.command, n.why
         );
     }
@@ -130,9 +154,9 @@ fn install_missing() -> Result<(), String> {
     let mut install = vec!["install", "-y", "-qq"];
     install.extend(&names);
     apt(&install)?;
-    match missing.iter().find(|n| !has(n.command)) {
+    match missing.iter().find(|n| !present(n)) {
         Some(n) => Err(format!(
-            "`{}` installed but `{}` is still not on the PATH",
+            "`{}` installed but `{}` is still not found",
             n.package, n.command
         )),
         None => Ok(()),

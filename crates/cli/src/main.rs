@@ -52,9 +52,18 @@ enum Command {
     Calibrate(calibrate::CalibrateArgs),
     /// Serve the REST API (`/v1`), the job queue's workers and the dashboard (`/`).
     ///
-    /// Jobs live in the SQLite file; a job left running by a stopped server is queued again at
-    /// the next start. SIGTERM or Ctrl-C stops gracefully: running jobs go back to the queue.
+    /// Jobs live in the store (a SQLite file, or PostgreSQL shared by many processes); a job
+    /// whose worker died goes back to the queue when its lease runs out. `--workers 0` serves
+    /// the API alone. SIGTERM or Ctrl-C stops gracefully: running jobs go back to the queue.
     Serve(serve::ServeArgs),
+    /// Run workers with no API: they claim jobs from the store any API process queued.
+    ///
+    /// Any number of worker processes on any machines may share one PostgreSQL store.
+    /// `--health ADDR` serves `/healthz` and `/metrics` only.
+    Worker(serve::WorkerArgs),
+    /// Copy a whole store (experiments, scenes, jobs, events, tokens) into a new, empty one,
+    /// ids kept: `fracfit migrate-store --from sqlite://fracfit.db --to postgres://…`.
+    MigrateStore(serve::MigrateArgs),
     /// API tokens: `fracfit token create --name NAME` prints a new token; writes need one.
     #[command(subcommand)]
     Token(TokenCommand),
@@ -76,6 +85,8 @@ fn main() -> ExitCode {
         Command::Bench(args) => bench::run(&args),
         Command::Calibrate(args) => calibrate::run(&args),
         Command::Serve(args) => serve::run(&args),
+        Command::Worker(args) => serve::worker(&args),
+        Command::MigrateStore(args) => serve::migrate(&args),
         Command::Token(TokenCommand::Create(args)) => serve::add_token(&args),
         Command::Healthcheck(args) => healthcheck::run(&args),
     };

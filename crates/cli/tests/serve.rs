@@ -58,7 +58,7 @@ fn token(db: &Path) -> String {
 
 fn start(db: &Path, port: u16) -> Server {
     let child = Command::new(env!("CARGO_BIN_EXE_fracfit"))
-        .args(["serve", "--workers", "1", "--addr"])
+        .args(["serve", "--workers", "1", "--lease-s", "3", "--addr"])
         .arg(format!("127.0.0.1:{port}"))
         .arg("--db")
         .arg(db)

@@ -1,5 +1,6 @@
-//! The fracfit service: axum routes under `/v1`, a worker pool of OS threads over the SQLite
-//! job queue, health, metrics, the OpenAPI document and the dashboard.
+//! The fracfit service: axum routes under `/v1`, a worker pool of OS threads over the store's
+//! job queue (SQLite or PostgreSQL), health, metrics, the OpenAPI document and the dashboard.
+//! API and workers may run in one process or in many, on many machines sharing PostgreSQL.
 
 pub mod api;
 pub mod problem;
@@ -7,7 +8,6 @@ pub mod specs;
 pub mod worker;
 
 use std::net::SocketAddr;
-use std::path::PathBuf;
 use std::sync::Arc;
 
 use axum::Router;
@@ -16,11 +16,11 @@ use axum::http::{StatusCode, header};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
-use fracfit_store::Store;
+use fracfit_store::{DatabaseUrl, Store};
 
 pub use api::AppState;
 use problem::Problem;
-use worker::Pool;
+use worker::{LeaseOptions, Pool};
 
 /// Every route, as (method, path) — the OpenAPI test checks each is described.
 pub const ROUTES: [(&str, &str); 15] = [
@@ -127,14 +127,32 @@ pub const DASHBOARD_HTML: &str = include_str!("../assets/index.html");
 /// How to run the service.
 #[derive(Debug, Clone)]
 pub struct ServeOptions {
-    /// SQLite file.
-    pub database: PathBuf,
-    /// Address to listen on.
-    pub listen: SocketAddr,
-    /// Worker threads.
+    /// The store: a SQLite file or a PostgreSQL URL.
+    pub database: DatabaseUrl,
+    /// Address to listen on (`None`: a worker process with no HTTP at all).
+    pub listen: Option<SocketAddr>,
+    /// Worker threads in this process (0: the API alone).
     pub workers: usize,
     /// Limits and access.
     pub limits: api::Limits,
+    /// Leases of the jobs this process's workers run.
+    pub lease: LeaseOptions,
+    /// Serve only `/healthz` and `/metrics` (a worker process's small port).
+    pub health_only: bool,
+}
+
+impl ServeOptions {
+    /// API and workers on `database` with the default limits and leases.
+    pub fn new(database: DatabaseUrl, workers: usize) -> Self {
+        Self {
+            database,
+            listen: None,
+            workers,
+            limits: api::Limits::default(),
+            lease: LeaseOptions::default(),
+            health_only: false,
+        }
+    }
 }
 
 /// Errors of the service's start.
@@ -157,7 +175,7 @@ pub struct Service {
 }
 
 impl Service {
-    /// Opens the store, recovers jobs a dead process left running, starts the workers.
+    /// A service on the SQLite file at `database`: API and `workers` workers.
     pub async fn start(database: &std::path::Path, workers: usize) -> Result<Self, ServeError> {
         Self::start_with(database, workers, api::Limits::default()).await
     }
@@ -168,21 +186,23 @@ impl Service {
         workers: usize,
         limits: api::Limits,
     ) -> Result<Self, ServeError> {
-        let store = Store::open(database).await?;
-        let recovered = store.recover().await?;
-        if recovered.requeued + recovered.failed > 0 {
-            tracing::warn!(
-                requeued = recovered.requeued,
-                failed = recovered.failed,
-                "recovered jobs left running by a stopped server"
-            );
-        }
+        let mut options = ServeOptions::new(DatabaseUrl::Sqlite(database.to_path_buf()), workers);
+        options.limits = limits;
+        Self::open(&options).await
+    }
+
+    /// Opens the store and starts this process's workers (none with `workers: 0`). Jobs a
+    /// dead process left running go back to the queue when their lease runs out: the
+    /// workers of every process sweep for them.
+    pub async fn open(options: &ServeOptions) -> Result<Self, ServeError> {
+        let store = Store::connect(&options.database).await?;
         let pool = Arc::new(Pool::default());
         let handles = worker::start(
-            workers.max(1),
+            options.workers,
             store.clone(),
             Arc::clone(&pool),
             tokio::runtime::Handle::current(),
+            options.lease,
         );
         if !store.tokens_exist().await? {
             tracing::warn!(
@@ -193,7 +213,7 @@ impl Service {
             state: AppState {
                 store,
                 workers: pool,
-                limits,
+                limits: options.limits,
             },
             workers: handles,
         })
@@ -213,20 +233,39 @@ impl Service {
     }
 }
 
+/// Only health and metrics: a worker process's optional port.
+pub fn health_router(state: AppState) -> Router {
+    Router::new()
+        .route("/healthz", get(api::healthz))
+        .route("/metrics", get(api::metrics))
+        .fallback(api::not_found)
+        .with_state(state)
+}
+
 /// Serves until SIGTERM or Ctrl-C, then shuts down gracefully.
 pub async fn serve(options: ServeOptions) -> Result<(), ServeError> {
-    let service = Service::start_with(&options.database, options.workers, options.limits).await?;
-    let listener = tokio::net::TcpListener::bind(options.listen).await?;
+    let service = Service::open(&options).await?;
     tracing::info!(
-        address = %listener.local_addr()?,
-        database = %options.database.display(),
+        database = %options.database,
         workers = options.workers,
-        "fracfit serving"
+        lease_ms = options.lease.lease_ms,
+        "fracfit started"
     );
-    let app = router(service.state.clone());
-    axum::serve(listener, app)
-        .with_graceful_shutdown(shutdown_signal())
-        .await?;
+    match options.listen {
+        Some(addr) => {
+            let listener = tokio::net::TcpListener::bind(addr).await?;
+            tracing::info!(address = %listener.local_addr()?, "listening");
+            let app = if options.health_only {
+                health_router(service.state.clone())
+            } else {
+                router(service.state.clone())
+            };
+            axum::serve(listener, app)
+                .with_graceful_shutdown(shutdown_signal())
+                .await?;
+        }
+        None => shutdown_signal().await,
+    }
     tracing::info!("stopping workers; running jobs go back to the queue");
     service.stop().await;
     Ok(())

@@ -68,6 +68,43 @@ async fn upload_then_calibrate_then_read_the_result_events_and_history() {
     let progress = events.text.matches("event: progress").count();
     assert!(progress >= 2, "{}", events.text);
     assert!(events.text.contains("event: end"), "{}", events.text);
+    // A reconnecting client sends the id of the last event it got and gets only the later
+    // ones, each once; a Last-Event-ID that is no event id is a 400 naming the header.
+    let ids: Vec<i64> = events
+        .text
+        .lines()
+        .filter_map(|l| l.strip_prefix("id: ")?.trim().parse().ok())
+        .collect();
+    assert_eq!(ids.len(), progress, "every progress event has an id");
+    let auth = format!("Bearer {TOKEN}");
+    let resumed = call_with(
+        &app,
+        Method::GET,
+        &format!("{location}/events"),
+        &[
+            ("authorization", &auth),
+            ("last-event-id", &ids[0].to_string()),
+        ],
+        Vec::new(),
+    )
+    .await;
+    let again: Vec<i64> = resumed
+        .text
+        .lines()
+        .filter_map(|l| l.strip_prefix("id: ")?.trim().parse().ok())
+        .collect();
+    assert_eq!(again, ids[1..], "{}", resumed.text);
+    assert!(resumed.text.contains("event: end"));
+    let bad = call_with(
+        &app,
+        Method::GET,
+        &format!("{location}/events"),
+        &[("authorization", &auth), ("last-event-id", "yesterday")],
+        Vec::new(),
+    )
+    .await;
+    assert_eq!(bad.status, StatusCode::BAD_REQUEST, "{}", bad.text);
+    assert_eq!(bad.body["errors"][0]["field"], "Last-Event-ID");
 
     // History, filtered and counted.
     let jobs = get(&app, "/v1/jobs?state=succeeded&kind=calibration").await;

@@ -36,8 +36,13 @@ async fn a_job_left_running_by_a_dead_process_runs_again_after_a_restart() {
     let store = fracfit_store::Store::open(&path).await.expect("store");
     let spec = json!({"scene": "seb_gregoire2013", "set": ["packing.radius_mm=1.0"]});
     let job = enqueue_simulation(&store, &spec).await;
-    // What a killed server leaves behind: claimed, running, no worker.
-    let claimed = store.claim().await.expect("claim").expect("a job");
+    // What a killed server leaves behind: claimed, running, no worker, its lease (1 ms)
+    // run out.
+    let claimed = store
+        .claim("killed", 1)
+        .await
+        .expect("claim")
+        .expect("a job");
     assert_eq!(claimed.id, job.id);
     drop(store);
     let (service, app) = serve_at(&path, 1, Limits::default()).await;
@@ -60,7 +65,7 @@ async fn two_workers_never_claim_the_same_job() {
     }
     let claim_all = |s: fracfit_store::Store| async move {
         let mut got = Vec::new();
-        while let Some(j) = s.claim().await.expect("claim") {
+        while let Some(j) = s.claim("w", 60_000).await.expect("claim") {
             got.push(j.id);
         }
         got

@@ -1,17 +1,17 @@
-//! Rows of SQLite into the store's types. A JSON column that must hold a value and holds
-//! none is an error, never a default.
+//! Rows into the store's types. A JSON column that must hold a value and holds none is an
+//! error, never a default.
 
 use sqlx::Row;
-use sqlx::sqlite::SqliteRow;
+use sqlx::any::AnyRow;
 
 use crate::{Experiment, Job, JobEvent, StoreError};
 
 pub(crate) const JOB_COLUMNS: &str = "id, kind, state, attempts, claims, max_attempts, created_at_ms, started_at_ms, \
      finished_at_ms, heartbeat_at_ms, experiment_id, scene_id, spec_json, progress_json, \
-     result_json, error, cancel_requested";
+     result_json, error, cancel_requested, lease_expires_at_ms, worker";
 
 pub(crate) fn json_column(
-    row: &SqliteRow,
+    row: &AnyRow,
     name: &str,
 ) -> Result<Option<serde_json::Value>, StoreError> {
     let text: Option<String> = row.try_get(name)?;
@@ -23,13 +23,13 @@ pub(crate) fn json_column(
 
 /// A JSON column that must hold a value.
 pub(crate) fn required_json(
-    row: &SqliteRow,
+    row: &AnyRow,
     name: &'static str,
 ) -> Result<serde_json::Value, StoreError> {
     json_column(row, name)?.ok_or(StoreError::Null(name))
 }
 
-pub(crate) fn job_of(row: &SqliteRow) -> Result<Job, StoreError> {
+pub(crate) fn job_of(row: &AnyRow) -> Result<Job, StoreError> {
     let kind: String = row.try_get("kind")?;
     let state: String = row.try_get("state")?;
     let bad = |e: String| StoreError::Database(sqlx::Error::Decode(e.into()));
@@ -51,10 +51,12 @@ pub(crate) fn job_of(row: &SqliteRow) -> Result<Job, StoreError> {
         result: json_column(row, "result_json")?,
         error: row.try_get("error")?,
         cancel_requested: row.try_get::<i64, _>("cancel_requested")? != 0,
+        lease_expires_at_ms: row.try_get("lease_expires_at_ms")?,
+        worker: row.try_get("worker")?,
     })
 }
 
-pub(crate) fn experiment_of(row: &SqliteRow) -> Result<Experiment, StoreError> {
+pub(crate) fn experiment_of(row: &AnyRow) -> Result<Experiment, StoreError> {
     Ok(Experiment {
         id: row.try_get("id")?,
         name: row.try_get("name")?,
@@ -66,7 +68,7 @@ pub(crate) fn experiment_of(row: &SqliteRow) -> Result<Experiment, StoreError> {
     })
 }
 
-pub(crate) fn event_of(row: &SqliteRow) -> Result<JobEvent, StoreError> {
+pub(crate) fn event_of(row: &AnyRow) -> Result<JobEvent, StoreError> {
     Ok(JobEvent {
         id: row.try_get("id")?,
         job_id: row.try_get("job_id")?,

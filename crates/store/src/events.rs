@@ -1,23 +1,39 @@
 //! Progress of running jobs: the latest record on the job and an event row per iteration.
 
-use sqlx::Row;
-
 use crate::decode::event_of;
-use crate::{JobEvent, ProgressEvent, Store, StoreError, now_ms};
+use crate::queue::written;
+use crate::{Claim, JobEvent, ProgressEvent, Store, StoreError, Written, now_ms};
 
 impl Store {
-    /// Records progress: one event row, the job's latest progress and a heartbeat. Returns
-    /// whether a cancel has been asked for.
-    pub async fn progress(&self, id: i64, event: &ProgressEvent) -> Result<bool, StoreError> {
+    /// Records progress if the job is still this claim's: the job's latest progress, a
+    /// heartbeat that renews the lease for `lease_ms`, and one event row. Says whether a
+    /// cancel has been asked for, or that the job is no longer this worker's.
+    pub async fn progress(
+        &self,
+        claim: Claim,
+        lease_ms: i64,
+        event: &ProgressEvent,
+    ) -> Result<Written, StoreError> {
         let now = now_ms();
         let payload = event.payload.to_string();
         let mut tx = self.pool.begin().await?;
-        if event.store_event {
+        let row = sqlx::query(
+            "UPDATE jobs SET progress_json = $1, heartbeat_at_ms = $2, lease_expires_at_ms = $3 \
+             WHERE id = $4 AND claims = $5 AND state = 'running' RETURNING cancel_requested",
+        )
+        .bind(&payload)
+        .bind(now)
+        .bind(now + lease_ms)
+        .bind(claim.job_id)
+        .bind(claim.attempt)
+        .fetch_optional(&mut *tx)
+        .await?;
+        if row.is_some() && event.store_event {
             sqlx::query(
                 "INSERT INTO job_events (job_id, at_ms, iteration, evaluations, best_cost, \
-                 payload_json) VALUES (?, ?, ?, ?, ?, ?)",
+                 payload_json) VALUES ($1, $2, $3, $4, $5, $6)",
             )
-            .bind(id)
+            .bind(claim.job_id)
             .bind(now)
             .bind(event.iteration)
             .bind(event.evaluations)
@@ -26,27 +42,15 @@ impl Store {
             .execute(&mut *tx)
             .await?;
         }
-        let row = sqlx::query(
-            "UPDATE jobs SET progress_json = ?, heartbeat_at_ms = ? WHERE id = ? \
-             RETURNING cancel_requested",
-        )
-        .bind(&payload)
-        .bind(now)
-        .bind(id)
-        .fetch_optional(&mut *tx)
-        .await?;
         tx.commit().await?;
-        Ok(match row {
-            Some(r) => r.try_get::<i64, _>("cancel_requested")? != 0,
-            None => false,
-        })
+        written(row.as_ref())
     }
 
     /// Events of a job after event id `after`.
     pub async fn events(&self, job_id: i64, after: i64) -> Result<Vec<JobEvent>, StoreError> {
         let rows = sqlx::query(
             "SELECT id, job_id, at_ms, iteration, evaluations, best_cost, payload_json \
-             FROM job_events WHERE job_id = ? AND id > ? ORDER BY id",
+             FROM job_events WHERE job_id = $1 AND id > $2 ORDER BY id",
         )
         .bind(job_id)
         .bind(after)

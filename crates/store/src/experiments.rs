@@ -16,7 +16,7 @@ impl Store {
         let hash = content_hash(e.original);
         let inserted = sqlx::query(
             "INSERT INTO experiments (name, created_at_ms, content_hash, content_type, original, \
-             curve_json, summary_json) VALUES (?, ?, ?, ?, ?, ?, ?) \
+             curve_json, summary_json) VALUES ($1, $2, $3, $4, $5, $6, $7) \
              ON CONFLICT (content_hash) DO NOTHING RETURNING id",
         )
         .bind(e.name)
@@ -29,7 +29,7 @@ impl Store {
         .fetch_optional(&self.pool)
         .await?;
         let stored = self
-            .experiment_where("content_hash = ?", &hash)
+            .experiment_where("content_hash = $1", &hash)
             .await?
             .ok_or_else(|| StoreError::NotFound(format!("experiment with hash {hash}")))?;
         Ok((stored, inserted.is_some()))
@@ -39,7 +39,7 @@ impl Store {
     async fn experiment_where(
         &self,
         condition: &'static str,
-        value: impl for<'q> sqlx::Encode<'q, sqlx::Sqlite> + sqlx::Type<sqlx::Sqlite> + Send,
+        value: impl for<'q> sqlx::Encode<'q, sqlx::Any> + sqlx::Type<sqlx::Any> + Send,
     ) -> Result<Option<Experiment>, StoreError> {
         let row = sqlx::query(sqlx::AssertSqlSafe(format!(
             "SELECT id, name, created_at_ms, content_hash, content_type, curve_json, summary_json \
@@ -53,12 +53,12 @@ impl Store {
 
     /// An experiment by id.
     pub async fn experiment(&self, id: i64) -> Result<Option<Experiment>, StoreError> {
-        self.experiment_where("id = ?", id).await
+        self.experiment_where("id = $1", id).await
     }
 
     /// The original upload of an experiment.
     pub async fn experiment_original(&self, id: i64) -> Result<Option<Vec<u8>>, StoreError> {
-        let row = sqlx::query("SELECT original FROM experiments WHERE id = ?")
+        let row = sqlx::query("SELECT original FROM experiments WHERE id = $1")
             .bind(id)
             .fetch_optional(&self.pool)
             .await?;
@@ -76,7 +76,7 @@ impl Store {
     ) -> Result<Vec<Experiment>, StoreError> {
         let rows = sqlx::query(
             "SELECT id, name, created_at_ms, content_hash, content_type, '{}' AS curve_json, \
-             summary_json FROM experiments WHERE (?1 IS NULL OR id < ?1) ORDER BY id DESC LIMIT ?2",
+             summary_json FROM experiments WHERE ($1 IS NULL OR id < $1) ORDER BY id DESC LIMIT $2",
         )
         .bind(before_id)
         .bind(limit)
@@ -90,7 +90,7 @@ impl Store {
         let text = scene.to_string();
         let hash = content_hash(text.as_bytes());
         sqlx::query(
-            "INSERT INTO scenes (created_at_ms, content_hash, scene_json) VALUES (?, ?, ?) \
+            "INSERT INTO scenes (created_at_ms, content_hash, scene_json) VALUES ($1, $2, $3) \
              ON CONFLICT (content_hash) DO NOTHING",
         )
         .bind(now_ms())
@@ -98,7 +98,7 @@ impl Store {
         .bind(&text)
         .execute(&self.pool)
         .await?;
-        Ok(sqlx::query("SELECT id FROM scenes WHERE content_hash = ?")
+        Ok(sqlx::query("SELECT id FROM scenes WHERE content_hash = $1")
             .bind(&hash)
             .fetch_one(&self.pool)
             .await?
@@ -107,7 +107,7 @@ impl Store {
 
     /// A stored scene.
     pub async fn scene(&self, id: i64) -> Result<Option<serde_json::Value>, StoreError> {
-        let row = sqlx::query("SELECT scene_json FROM scenes WHERE id = ?")
+        let row = sqlx::query("SELECT scene_json FROM scenes WHERE id = $1")
             .bind(id)
             .fetch_optional(&self.pool)
             .await?;

@@ -1,9 +1,14 @@
-//! fracfit's store on SQLite (WAL, foreign keys on, busy timeout): experiments, scenes, the
-//! durable job queue and its progress events, API tokens. Migrations in `migrations/` are
-//! embedded and run at open. Queries are checked at run time, so nothing needs a live database
-//! to build.
+//! fracfit's store: experiments, scenes, the durable job queue with leases and attempt
+//! history, progress events, API tokens. One type over two backends through sqlx's `Any`
+//! driver: SQLite (the embedded default: WAL, foreign keys on, busy timeout) and PostgreSQL
+//! (many API and worker processes on many machines). Every query is written once, with `$N`
+//! parameters both engines read; the few statements that differ (the claim's
+//! `FOR UPDATE SKIP LOCKED`, the queue-room lock, `NOTIFY`) branch on [`Backend`].
+//! Migrations in `migrations/sqlite` and `migrations/postgres` are embedded and run at open.
 
+mod attempts;
 mod clock;
+mod copy;
 mod decode;
 mod events;
 mod experiments;
@@ -11,18 +16,27 @@ mod queue;
 mod stats;
 mod tokens;
 mod types;
+mod url;
 
 use std::time::Duration;
 
 use sha2::{Digest, Sha256};
-use sqlx::SqlitePool;
-use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
+use sqlx::any::{AnyPoolOptions, install_default_drivers};
+use sqlx::{AnyPool, Executor};
 
+pub use attempts::{Attempt, Notice, Notifications};
 pub use clock::{now_ms, rfc3339};
+pub use copy::Copied;
 pub use types::{
-    Experiment, Job, JobEvent, JobKind, JobOutcome, JobQuery, JobState, NewExperiment, NewJob,
-    ProgressEvent, Recovered,
+    Claim, Experiment, Job, JobEvent, JobKind, JobOutcome, JobQuery, JobState, NewExperiment,
+    NewJob, ProgressEvent, Recovered, Written,
 };
+pub use url::{Backend, DatabaseUrl};
+
+/// The PostgreSQL channel a queued job is announced on (`NOTIFY fracfit_jobs`).
+pub const JOBS_CHANNEL: &str = "fracfit_jobs";
+/// The PostgreSQL channel a cancel request is announced on, with the job id as payload.
+pub const CANCEL_CHANNEL: &str = "fracfit_cancel";
 
 /// Store errors.
 #[derive(Debug, thiserror::Error)]
@@ -45,6 +59,17 @@ pub enum StoreError {
     /// The queue already holds its most jobs.
     #[error("{0} jobs are queued; try again later")]
     QueueFull(i64),
+    /// The database URL is not one the store can open.
+    #[error("database URL {url:?}: {why}")]
+    Url {
+        /// The URL as given (password hidden).
+        url: String,
+        /// What is wrong with it.
+        why: String,
+    },
+    /// `migrate-store` into a store that already holds rows.
+    #[error("the destination store is not empty ({0} rows); it must be new")]
+    NotEmpty(i64),
 }
 
 /// The content hash of stored bytes: sha256, lower-case hex.
@@ -55,24 +80,66 @@ pub fn content_hash(bytes: &[u8]) -> String {
 /// The store.
 #[derive(Debug, Clone)]
 pub struct Store {
-    pool: SqlitePool,
+    pool: AnyPool,
+    url: DatabaseUrl,
 }
 
+/// SQLite's settings for every connection: WAL so readers never block the writer, and a
+/// busy timeout so concurrent writers (threads or processes) wait instead of failing.
+const SQLITE_PRAGMAS: &str = "PRAGMA journal_mode = WAL; PRAGMA synchronous = NORMAL; \
+     PRAGMA foreign_keys = ON; PRAGMA busy_timeout = 10000;";
+
 impl Store {
-    /// Opens (creating if needed) the database file at `path` and runs the migrations.
+    /// Opens (creating if needed) the SQLite file at `path` and runs the migrations.
     pub async fn open(path: &std::path::Path) -> Result<Self, StoreError> {
-        let options = SqliteConnectOptions::new()
-            .filename(path)
-            .create_if_missing(true)
-            .journal_mode(SqliteJournalMode::Wal)
-            .synchronous(SqliteSynchronous::Normal)
-            .foreign_keys(true)
-            .busy_timeout(Duration::from_secs(10));
-        let pool = SqlitePoolOptions::new()
-            .max_connections(8)
-            .connect_with(options)
-            .await?;
-        sqlx::migrate!("../../migrations").run(&pool).await?;
-        Ok(Self { pool })
+        Self::connect(&DatabaseUrl::Sqlite(path.to_path_buf())).await
+    }
+
+    /// Opens the store at `url` and runs its backend's migrations.
+    pub async fn connect(url: &DatabaseUrl) -> Result<Self, StoreError> {
+        install_default_drivers();
+        let options = AnyPoolOptions::new()
+            .max_connections(match url.backend() {
+                Backend::Sqlite => 8,
+                Backend::Postgres => 16,
+            })
+            .acquire_timeout(Duration::from_secs(30));
+        let options = match url.backend() {
+            Backend::Sqlite => options.after_connect(|conn, _| {
+                Box::pin(async move {
+                    conn.execute(SQLITE_PRAGMAS).await?;
+                    Ok(())
+                })
+            }),
+            Backend::Postgres => options,
+        };
+        let pool = options.connect(&url.sqlx_url()).await?;
+        match url.backend() {
+            Backend::Sqlite => sqlx::migrate!("../../migrations/sqlite").run(&pool).await?,
+            Backend::Postgres => {
+                sqlx::migrate!("../../migrations/postgres")
+                    .run(&pool)
+                    .await?
+            }
+        }
+        Ok(Self {
+            pool,
+            url: url.clone(),
+        })
+    }
+
+    /// Which engine holds the store.
+    pub fn backend(&self) -> Backend {
+        self.url.backend()
+    }
+
+    /// Where the store is.
+    pub fn url(&self) -> &DatabaseUrl {
+        &self.url
+    }
+
+    /// Closes the pool's connections.
+    pub async fn close(&self) {
+        self.pool.close().await;
     }
 }

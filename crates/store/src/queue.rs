@@ -1,22 +1,39 @@
-//! The durable job queue: enqueue, claim, heartbeat, finish, cancel, recovery and listing.
+//! The durable job queue: enqueue, claim with a lease, renew, finish, cancel, expire and list.
+//! Every write a worker makes names its [`Claim`]; a worker whose lease has expired writes
+//! nothing and learns it from [`Written::Lost`].
 
 use sqlx::Row;
 
 use crate::decode::{JOB_COLUMNS, job_of};
 use crate::{
-    Job, JobKind, JobOutcome, JobQuery, JobState, NewJob, Recovered, Store, StoreError, now_ms,
+    Backend, CANCEL_CHANNEL, Claim, JOBS_CHANNEL, Job, JobKind, JobOutcome, JobQuery, JobState,
+    NewJob, Recovered, Store, StoreError, Written, now_ms,
 };
+
+/// The advisory lock that makes the queue-room check and the insert one step on PostgreSQL
+/// (SQLite runs one writer at a time, so its single statement is enough).
+const QUEUE_ROOM_LOCK: i64 = 0x0066_7261_6366_6974; // "fracfit" in ASCII
+
+/// A running job whose lease has run out (or that never had one: rows from before leases).
+const EXPIRED: &str =
+    "state = 'running' AND (lease_expires_at_ms IS NULL OR lease_expires_at_ms < $1)";
 
 impl Store {
     /// Queues a job. With an idempotency key already used, returns that job instead
     /// (`false`: nothing new was queued). One `INSERT … ON CONFLICT DO NOTHING`, so
     /// concurrent submissions with one key queue one job and all get it.
     pub async fn enqueue(&self, j: NewJob<'_>) -> Result<(Job, bool), StoreError> {
-        // One statement: the room check and the insert cannot be split by another submission.
+        let mut tx = self.pool.begin().await?;
+        if self.backend() == Backend::Postgres {
+            sqlx::query("SELECT pg_advisory_xact_lock($1)")
+                .bind(QUEUE_ROOM_LOCK)
+                .execute(&mut *tx)
+                .await?;
+        }
         let row = sqlx::query(sqlx::AssertSqlSafe(format!(
             "INSERT INTO jobs (kind, state, max_attempts, created_at_ms, experiment_id, scene_id, \
-             spec_json, idempotency_key) SELECT ?, 'queued', ?, ?, ?, ?, ?, ? \
-             WHERE ? IS NULL OR (SELECT COUNT(*) FROM jobs WHERE state = 'queued') < ? \
+             spec_json, idempotency_key) SELECT $1, 'queued', $2, $3, $4, $5, $6, $7 \
+             WHERE $8 IS NULL OR (SELECT COUNT(*) FROM jobs WHERE state = 'queued') < $8 \
              ON CONFLICT (idempotency_key) DO NOTHING RETURNING {JOB_COLUMNS}"
         )))
         .bind(j.kind.as_str())
@@ -27,9 +44,12 @@ impl Store {
         .bind(j.spec.to_string())
         .bind(j.idempotency_key)
         .bind(j.max_queued)
-        .bind(j.max_queued)
-        .fetch_optional(&self.pool)
+        .fetch_optional(&mut *tx)
         .await?;
+        if row.is_some() {
+            self.notify(&mut tx, JOBS_CHANNEL, "").await?;
+        }
+        tx.commit().await?;
         if let Some(r) = row {
             return Ok((job_of(&r)?, true));
         }
@@ -46,10 +66,27 @@ impl Store {
         }
     }
 
+    /// `NOTIFY channel, payload` on PostgreSQL (delivered when `tx` commits); nothing on SQLite.
+    async fn notify(
+        &self,
+        tx: &mut sqlx::Transaction<'_, sqlx::Any>,
+        channel: &str,
+        payload: &str,
+    ) -> Result<(), StoreError> {
+        if self.backend() == Backend::Postgres {
+            sqlx::query("SELECT pg_notify($1, $2)")
+                .bind(channel)
+                .bind(payload)
+                .execute(&mut **tx)
+                .await?;
+        }
+        Ok(())
+    }
+
     /// The job queued with `key`, if any.
     pub async fn job_by_idempotency_key(&self, key: &str) -> Result<Option<Job>, StoreError> {
         let row = sqlx::query(sqlx::AssertSqlSafe(format!(
-            "SELECT {JOB_COLUMNS} FROM jobs WHERE idempotency_key = ?"
+            "SELECT {JOB_COLUMNS} FROM jobs WHERE idempotency_key = $1"
         )))
         .bind(key)
         .fetch_optional(&self.pool)
@@ -60,7 +97,7 @@ impl Store {
     /// A job by id.
     pub async fn job(&self, id: i64) -> Result<Option<Job>, StoreError> {
         let row = sqlx::query(sqlx::AssertSqlSafe(format!(
-            "SELECT {JOB_COLUMNS} FROM jobs WHERE id = ?"
+            "SELECT {JOB_COLUMNS} FROM jobs WHERE id = $1"
         )))
         .bind(id)
         .fetch_optional(&self.pool)
@@ -68,87 +105,141 @@ impl Store {
         row.as_ref().map(job_of).transpose()
     }
 
-    /// Claims the oldest queued job for a worker: one `UPDATE … RETURNING`, so two workers
-    /// never take the same job.
-    pub async fn claim(&self) -> Result<Option<Job>, StoreError> {
+    /// Claims the oldest queued job for `worker`, holding it for `lease_ms`: one
+    /// `UPDATE … RETURNING` (with `FOR UPDATE SKIP LOCKED` on PostgreSQL, so claimers never
+    /// wait on each other), so two workers never take the same job. The attempt is recorded.
+    pub async fn claim(&self, worker: &str, lease_ms: i64) -> Result<Option<Job>, StoreError> {
         let now = now_ms();
+        let skip_locked = match self.backend() {
+            Backend::Postgres => " FOR UPDATE SKIP LOCKED",
+            Backend::Sqlite => "",
+        };
+        let mut tx = self.pool.begin().await?;
         let row = sqlx::query(sqlx::AssertSqlSafe(format!(
-            "UPDATE jobs SET state = 'running', claims = claims + 1, started_at_ms = ?1, \
-             heartbeat_at_ms = ?1 \
-             WHERE id = (SELECT id FROM jobs WHERE state = 'queued' ORDER BY id LIMIT 1) \
-             AND state = 'queued' RETURNING {JOB_COLUMNS}"
+            "UPDATE jobs SET state = 'running', claims = claims + 1, started_at_ms = $1, \
+             heartbeat_at_ms = $1, lease_expires_at_ms = $2, worker = $3 \
+             WHERE id = (SELECT id FROM jobs WHERE state = 'queued' ORDER BY id LIMIT 1\
+             {skip_locked}) AND state = 'queued' RETURNING {JOB_COLUMNS}"
         )))
         .bind(now)
-        .fetch_optional(&self.pool)
+        .bind(now + lease_ms)
+        .bind(worker)
+        .fetch_optional(&mut *tx)
         .await?;
-        row.as_ref().map(job_of).transpose()
+        let Some(row) = row else {
+            return Ok(None);
+        };
+        let job = job_of(&row)?;
+        sqlx::query(
+            "INSERT INTO job_attempts (job_id, attempt, worker, started_at_ms) \
+             VALUES ($1, $2, $3, $4)",
+        )
+        .bind(job.id)
+        .bind(job.claims)
+        .bind(worker)
+        .bind(now)
+        .execute(&mut *tx)
+        .await?;
+        tx.commit().await?;
+        Ok(Some(job))
     }
 
-    /// A running job's sign of life.
-    pub async fn heartbeat(&self, id: i64) -> Result<(), StoreError> {
-        sqlx::query("UPDATE jobs SET heartbeat_at_ms = ? WHERE id = ? AND state = 'running'")
-            .bind(now_ms())
-            .bind(id)
-            .execute(&self.pool)
-            .await?;
-        Ok(())
+    /// Renews a running job's lease for `lease_ms` from now, if it is still this claim's.
+    pub async fn heartbeat(&self, claim: Claim, lease_ms: i64) -> Result<Written, StoreError> {
+        let now = now_ms();
+        let row = sqlx::query(
+            "UPDATE jobs SET heartbeat_at_ms = $1, lease_expires_at_ms = $2 \
+             WHERE id = $3 AND claims = $4 AND state = 'running' RETURNING cancel_requested",
+        )
+        .bind(now)
+        .bind(now + lease_ms)
+        .bind(claim.job_id)
+        .bind(claim.attempt)
+        .fetch_optional(&self.pool)
+        .await?;
+        written(row.as_ref())
     }
 
     /// Ends a running job: `succeeded` with a result, `failed` with an error, or `cancelled`
-    /// (with the best result so far, if any).
-    pub async fn finish(&self, id: i64, end: JobOutcome<'_>) -> Result<(), StoreError> {
+    /// (with the best result so far, if any). Nothing is written if the claim is stale.
+    pub async fn finish(&self, claim: Claim, end: JobOutcome<'_>) -> Result<Written, StoreError> {
         let (state, result, error) = match end {
             JobOutcome::Succeeded(r) => ("succeeded", Some(r.to_string()), None),
             JobOutcome::Failed(e) => ("failed", None, Some(e.to_string())),
             JobOutcome::Cancelled(r) => ("cancelled", r.map(|r| r.to_string()), None),
         };
-        sqlx::query(
-            "UPDATE jobs SET state = ?, result_json = ?, error = ?, finished_at_ms = ? \
-             WHERE id = ? AND state = 'running'",
+        let now = now_ms();
+        let mut tx = self.pool.begin().await?;
+        let row = sqlx::query(
+            "UPDATE jobs SET state = $1, result_json = $2, error = $3, finished_at_ms = $4, \
+             lease_expires_at_ms = NULL WHERE id = $5 AND claims = $6 AND state = 'running' \
+             RETURNING cancel_requested",
         )
         .bind(state)
         .bind(result)
         .bind(error)
-        .bind(now_ms())
-        .bind(id)
-        .execute(&self.pool)
+        .bind(now)
+        .bind(claim.job_id)
+        .bind(claim.attempt)
+        .fetch_optional(&mut *tx)
         .await?;
-        Ok(())
+        if row.is_some() {
+            end_attempt(&mut tx, claim, state, now).await?;
+        }
+        tx.commit().await?;
+        written(row.as_ref())
     }
 
     /// Puts a running job back in the queue (graceful shutdown before it finished).
-    pub async fn requeue(&self, id: i64) -> Result<(), StoreError> {
-        sqlx::query(
-            "UPDATE jobs SET state = 'queued', started_at_ms = NULL, heartbeat_at_ms = NULL \
-             WHERE id = ? AND state = 'running'",
+    pub async fn requeue(&self, claim: Claim) -> Result<Written, StoreError> {
+        let now = now_ms();
+        let mut tx = self.pool.begin().await?;
+        let row = sqlx::query(
+            "UPDATE jobs SET state = 'queued', started_at_ms = NULL, heartbeat_at_ms = NULL, \
+             lease_expires_at_ms = NULL WHERE id = $1 AND claims = $2 AND state = 'running' \
+             RETURNING cancel_requested",
         )
-        .bind(id)
-        .execute(&self.pool)
+        .bind(claim.job_id)
+        .bind(claim.attempt)
+        .fetch_optional(&mut *tx)
         .await?;
-        Ok(())
+        if row.is_some() {
+            end_attempt(&mut tx, claim, "requeued", now).await?;
+            self.notify(&mut tx, JOBS_CHANNEL, "").await?;
+        }
+        tx.commit().await?;
+        written(row.as_ref())
     }
 
-    /// Cancels a job: a queued one at once; a running one is flagged and stops at its next
-    /// evaluation. Returns the job as it is now.
+    /// Cancels a job: a queued one at once; a running one is flagged (and announced on
+    /// PostgreSQL) and stops at its worker's next progress or heartbeat. Returns the job.
     pub async fn cancel(&self, id: i64) -> Result<Option<Job>, StoreError> {
         let now = now_ms();
+        let mut tx = self.pool.begin().await?;
         sqlx::query(
-            "UPDATE jobs SET state = 'cancelled', finished_at_ms = ? WHERE id = ? AND state = 'queued'",
+            "UPDATE jobs SET state = 'cancelled', finished_at_ms = $1 WHERE id = $2 AND state = 'queued'",
         )
         .bind(now)
         .bind(id)
-        .execute(&self.pool)
+        .execute(&mut *tx)
         .await?;
-        sqlx::query("UPDATE jobs SET cancel_requested = 1 WHERE id = ? AND state = 'running'")
-            .bind(id)
-            .execute(&self.pool)
-            .await?;
+        let flagged =
+            sqlx::query("UPDATE jobs SET cancel_requested = 1 WHERE id = $1 AND state = 'running'")
+                .bind(id)
+                .execute(&mut *tx)
+                .await?
+                .rows_affected();
+        if flagged > 0 {
+            self.notify(&mut tx, CANCEL_CHANNEL, &id.to_string())
+                .await?;
+        }
+        tx.commit().await?;
         self.job(id).await
     }
 
     /// Whether a cancel was asked for.
     pub async fn cancel_requested(&self, id: i64) -> Result<bool, StoreError> {
-        let row = sqlx::query("SELECT cancel_requested FROM jobs WHERE id = ?")
+        let row = sqlx::query("SELECT cancel_requested FROM jobs WHERE id = $1")
             .bind(id)
             .fetch_optional(&self.pool)
             .await?;
@@ -158,35 +249,51 @@ impl Store {
         })
     }
 
-    /// Start-up recovery: jobs left `running` by a dead process go back to `queued` with
-    /// `attempts + 1`, or fail once they have used up `max_attempts`, with the reason kept.
-    pub async fn recover(&self) -> Result<Recovered, StoreError> {
+    /// Jobs whose worker stopped renewing the lease (killed, its machine lost) go back to
+    /// `queued` with `attempts + 1`, or fail once they have used up `max_attempts`; their
+    /// attempt rows say `lease expired`. Any worker may run this at any time.
+    pub async fn expire_leases(&self) -> Result<Recovered, StoreError> {
+        let now = now_ms();
         let mut tx = self.pool.begin().await?;
-        let failed = sqlx::query(
-            "UPDATE jobs SET state = 'failed', attempts = attempts + 1, finished_at_ms = ?, \
-             error = 'interrupted ' || (attempts + 1) || ' times by a stopped server; giving up' \
-             WHERE state = 'running' AND attempts + 1 >= max_attempts",
-        )
-        .bind(now_ms())
-        .execute(&mut *tx)
-        .await?
-        .rows_affected();
-        let requeued = sqlx::query(
+        let failed = sqlx::query(sqlx::AssertSqlSafe(format!(
+            "UPDATE jobs SET state = 'failed', attempts = attempts + 1, finished_at_ms = $1, \
+             lease_expires_at_ms = NULL, error = 'its worker stopped renewing the lease ' || \
+             (attempts + 1) || ' times (killed or lost); giving up' \
+             WHERE {EXPIRED} AND attempts + 1 >= max_attempts RETURNING id, claims"
+        )))
+        .bind(now)
+        .fetch_all(&mut *tx)
+        .await?;
+        let requeued = sqlx::query(sqlx::AssertSqlSafe(format!(
             "UPDATE jobs SET state = 'queued', attempts = attempts + 1, started_at_ms = NULL, \
-             heartbeat_at_ms = NULL WHERE state = 'running'",
-        )
-        .execute(&mut *tx)
-        .await?
-        .rows_affected();
+             heartbeat_at_ms = NULL, lease_expires_at_ms = NULL WHERE {EXPIRED} \
+             RETURNING id, claims"
+        )))
+        .bind(now)
+        .fetch_all(&mut *tx)
+        .await?;
+        for row in failed.iter().chain(&requeued) {
+            let claim = Claim {
+                job_id: row.try_get("id")?,
+                attempt: row.try_get("claims")?,
+            };
+            end_attempt(&mut tx, claim, "lease expired", now).await?;
+        }
+        if !requeued.is_empty() {
+            self.notify(&mut tx, JOBS_CHANNEL, "").await?;
+        }
         tx.commit().await?;
-        Ok(Recovered { requeued, failed })
+        Ok(Recovered {
+            requeued: requeued.len() as u64,
+            failed: failed.len() as u64,
+        })
     }
 
     /// Jobs, newest first, filtered and paged.
     pub async fn jobs(&self, q: &JobQuery) -> Result<Vec<Job>, StoreError> {
         let rows = sqlx::query(sqlx::AssertSqlSafe(format!(
-            "SELECT {JOB_COLUMNS} FROM jobs WHERE (?1 IS NULL OR state = ?1) \
-             AND (?2 IS NULL OR kind = ?2) AND (?3 IS NULL OR id < ?3) ORDER BY id DESC LIMIT ?4"
+            "SELECT {JOB_COLUMNS} FROM jobs WHERE ($1 IS NULL OR state = $1) \
+             AND ($2 IS NULL OR kind = $2) AND ($3 IS NULL OR id < $3) ORDER BY id DESC LIMIT $4"
         )))
         .bind(q.state.map(JobState::as_str))
         .bind(q.kind.map(JobKind::as_str))
@@ -198,63 +305,32 @@ impl Store {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use crate::{JobKind, JobState, NewJob, Store, StoreError};
+/// Closes an attempt's history row.
+async fn end_attempt(
+    tx: &mut sqlx::Transaction<'_, sqlx::Any>,
+    claim: Claim,
+    outcome: &str,
+    now: i64,
+) -> Result<(), StoreError> {
+    sqlx::query(
+        "UPDATE job_attempts SET ended_at_ms = $1, outcome = $2 \
+         WHERE job_id = $3 AND attempt = $4 AND outcome IS NULL",
+    )
+    .bind(now)
+    .bind(outcome)
+    .bind(claim.job_id)
+    .bind(claim.attempt)
+    .execute(&mut **tx)
+    .await?;
+    Ok(())
+}
 
-    fn job<'a>(spec: &'a serde_json::Value, key: Option<&'a str>) -> NewJob<'a> {
-        NewJob {
-            kind: JobKind::Simulation,
-            experiment_id: None,
-            scene_id: None,
-            spec,
-            idempotency_key: key,
-            max_attempts: 3,
-            max_queued: Some(2),
-        }
-    }
-
-    async fn queued(store: &Store) -> i64 {
-        let counts = store.counts().await.expect("counts");
-        counts
-            .iter()
-            .find(|(s, _)| *s == JobState::Queued)
-            .map_or(0, |c| c.1)
-    }
-
-    /// The room check is part of the insert: 16 concurrent submissions against room for two
-    /// queue two and are refused as full, never a third; a key already queued still gets its
-    /// job when the queue is full. (The API checked the room, then inserted: submissions
-    /// racing between the two could pass the check together.)
-    #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
-    async fn regression_the_queue_limit_was_checked_apart_from_the_insert() {
-        let path = std::env::temp_dir().join(format!(
-            "fracfit-queue-limit-{}-{}.db",
-            std::process::id(),
-            crate::clock::now_ms()
-        ));
-        let store = Store::open(&path).await.expect("store");
-        let spec = serde_json::json!({"scene": "dct_homogeneous"});
-        let (keyed, created) = store.enqueue(job(&spec, Some("k"))).await.expect("first");
-        assert!(created);
-        let tasks: Vec<_> = (0..16)
-            .map(|_| {
-                let (store, spec) = (store.clone(), spec.clone());
-                tokio::spawn(async move { store.enqueue(job(&spec, None)).await.map(|j| j.1) })
-            })
-            .collect();
-        let (mut ok, mut full) = (0, 0);
-        for t in tasks {
-            match t.await.expect("task") {
-                Ok(true) => ok += 1,
-                Err(StoreError::QueueFull(2)) => full += 1,
-                other => panic!("unexpected {other:?}"),
-            }
-        }
-        assert_eq!((ok, full), (1, 15));
-        assert_eq!(queued(&store).await, 2);
-        let (again, created) = store.enqueue(job(&spec, Some("k"))).await.expect("retry");
-        assert_eq!((again.id, created), (keyed.id, false));
-        let _ = std::fs::remove_file(&path);
-    }
+/// A fenced write's answer from its `RETURNING cancel_requested` row.
+pub(crate) fn written(row: Option<&sqlx::any::AnyRow>) -> Result<Written, StoreError> {
+    Ok(match row {
+        Some(r) => Written::Held {
+            cancel_requested: r.try_get::<i64, _>("cancel_requested")? != 0,
+        },
+        None => Written::Lost,
+    })
 }

@@ -24,7 +24,7 @@ impl Store {
     /// Durations (s) of finished jobs by kind: count and sum, for the metrics.
     pub async fn durations(&self) -> Result<Vec<(String, i64, f64)>, StoreError> {
         let rows = sqlx::query(
-            "SELECT kind, COUNT(*) AS n, SUM(finished_at_ms - started_at_ms) / 1000.0 AS s \
+            "SELECT kind, COUNT(*) AS n, CAST(SUM(finished_at_ms - started_at_ms) AS DOUBLE PRECISION) / 1000.0 AS s \
              FROM jobs WHERE finished_at_ms IS NOT NULL AND started_at_ms IS NOT NULL GROUP BY kind",
         )
         .fetch_all(&self.pool)

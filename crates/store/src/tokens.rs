@@ -15,7 +15,7 @@ impl Store {
 
     /// Stores an API token's hash under a name.
     pub async fn add_token(&self, name: &str, token: &str) -> Result<(), StoreError> {
-        sqlx::query("INSERT INTO api_tokens (name, token_hash, created_at_ms) VALUES (?, ?, ?)")
+        sqlx::query("INSERT INTO api_tokens (name, token_hash, created_at_ms) VALUES ($1, $2, $3)")
             .bind(name)
             .bind(content_hash(token.as_bytes()))
             .bind(now_ms())
@@ -34,10 +34,12 @@ impl Store {
 
     /// Whether `token` is a stored token.
     pub async fn token_valid(&self, token: &str) -> Result<bool, StoreError> {
-        Ok(sqlx::query("SELECT 1 FROM api_tokens WHERE token_hash = ?")
-            .bind(content_hash(token.as_bytes()))
-            .fetch_optional(&self.pool)
-            .await?
-            .is_some())
+        Ok(
+            sqlx::query("SELECT 1 FROM api_tokens WHERE token_hash = $1")
+                .bind(content_hash(token.as_bytes()))
+                .fetch_optional(&self.pool)
+                .await?
+                .is_some(),
+        )
     }
 }

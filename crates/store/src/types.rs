@@ -161,6 +161,55 @@ pub struct Job {
     pub error: Option<String>,
     /// Whether a cancel was asked for while it ran.
     pub cancel_requested: bool,
+    /// Until when its worker holds it (Unix ms), while running.
+    pub lease_expires_at_ms: Option<i64>,
+    /// The worker that claimed it last.
+    pub worker: Option<String>,
+}
+
+impl Job {
+    /// The hold of the worker that claimed this job as it is now.
+    pub fn claim(&self) -> Claim {
+        Claim {
+            job_id: self.id,
+            attempt: self.claims,
+        }
+    }
+}
+
+/// A worker's hold on a running job: every write it makes to the job names the attempt it
+/// claimed, so a worker whose lease expired (and whose job another worker took) writes
+/// nothing (fencing by attempt number).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Claim {
+    /// The job.
+    pub job_id: i64,
+    /// Its `claims` count when this worker took it.
+    pub attempt: i64,
+}
+
+/// What a fenced write found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Written {
+    /// The lease is this worker's; whether a cancel has been asked for.
+    Held {
+        /// A client asked to stop the job.
+        cancel_requested: bool,
+    },
+    /// The job is no longer this worker's (its lease expired, or it ended): stop writing.
+    Lost,
+}
+
+impl Written {
+    /// Whether the job should stop here: cancelled, or no longer ours.
+    pub fn should_stop(self) -> bool {
+        !matches!(
+            self,
+            Self::Held {
+                cancel_requested: false
+            }
+        )
+    }
 }
 
 /// A new job.
@@ -202,10 +251,10 @@ pub struct JobEvent {
     pub payload: serde_json::Value,
 }
 
-/// What start-up recovery did.
+/// What a pass over expired leases did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Recovered {
-    /// Jobs left running by a dead process, queued again.
+    /// Jobs whose worker stopped renewing its lease, queued again.
     pub requeued: u64,
     /// Jobs that had used up their attempts, failed.
     pub failed: u64,

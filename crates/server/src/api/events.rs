@@ -4,6 +4,7 @@ use std::convert::Infallible;
 use std::time::Duration;
 
 use axum::extract::{Path, State};
+use axum::http::{HeaderMap, StatusCode};
 use axum::response::sse::{Event, KeepAlive, Sse};
 use fracfit_store::{JobKind, Store, StoreError};
 use futures_util::stream::{self, Stream};
@@ -14,16 +15,19 @@ use super::views::job_view;
 use crate::problem::Problem;
 
 /// `GET /v1/calibrations/{id}/events`: one server-sent event per optimiser iteration
-/// (`progress`), then one `end` event with the job's final state.
+/// (`progress`, its `id` the event's row id), then one `end` event with the job's final
+/// state. Events come from the store, so any API process streams what any worker wrote; a
+/// reconnecting client's `Last-Event-ID` resumes after the last event it got.
 pub async fn calibration_events(
     State(app): State<AppState>,
     Path(id): Path<String>,
+    headers: HeaderMap,
 ) -> Result<Sse<impl Stream<Item = Result<Event, Infallible>>>, Problem> {
     let job = job_of_kind(&app, JobKind::Calibration, &id).await?;
     let poll = Poll {
         store: app.store.clone(),
         id: job.id,
-        after: 0,
+        after: last_event_id(&headers)?,
         done: false,
         pending: Vec::new(),
     };
@@ -42,6 +46,28 @@ pub async fn calibration_events(
         Some((Ok(Event::default().comment("poll")), poll))
     });
     Ok(Sse::new(s).keep_alive(KeepAlive::default()))
+}
+
+/// The `Last-Event-ID` header: the id of the last event a reconnecting client got (0 when
+/// absent). Anything but a non-negative integer is a 400 naming the header.
+fn last_event_id(headers: &HeaderMap) -> Result<i64, Problem> {
+    let Some(value) = headers.get("last-event-id") else {
+        return Ok(0);
+    };
+    value
+        .to_str()
+        .ok()
+        .and_then(|v| v.trim().parse::<i64>().ok())
+        .filter(|id| *id >= 0)
+        .ok_or_else(|| {
+            let mut p = Problem::field(
+                "Last-Event-ID",
+                "must be the id of an event this stream sent (a non-negative integer)",
+            );
+            p.status = StatusCode::BAD_REQUEST.as_u16();
+            p.title = "Bad Request".into();
+            p
+        })
 }
 
 /// The stream's state: events after `after` go out in order (`pending` holds them reversed).

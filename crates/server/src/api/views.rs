@@ -35,6 +35,8 @@ pub struct JobView {
     kind: JobKind,
     state: JobState,
     attempts: i64,
+    /// The worker that claimed it last (`host:pid:thread`).
+    worker: Option<String>,
     created_at: String,
     started_at: Option<String>,
     finished_at: Option<String>,
@@ -81,6 +83,7 @@ pub(crate) fn job_view(j: Job, with_result: bool) -> JobView {
         kind: j.kind,
         state: j.state,
         attempts: j.attempts,
+        worker: j.worker,
         created_at: rfc3339(j.created_at_ms),
         started_at: j.started_at_ms.map(rfc3339),
         finished_at: j.finished_at_ms.map(rfc3339),
