@@ -242,6 +242,17 @@ components:
         state: { type: string, enum: [queued, running, succeeded, failed, cancelled] }
         attempts: { type: integer, description: "Runs interrupted: its worker was killed or its machine lost, and its lease ran out" }
         worker: { type: [string, 'null'], description: "The worker that claimed it last (host:pid:thread)" }
+        attempt_history:
+          type: array
+          description: "One job's page only: each claim by a worker, first first; outcome succeeded, failed, cancelled, requeued (graceful stop) or lease expired (its worker killed or lost), null while it runs"
+          items:
+            type: object
+            properties:
+              attempt: { type: integer }
+              worker: { type: string }
+              started_at: { type: string, format: date-time }
+              ended_at: { type: [string, 'null'], format: date-time }
+              outcome: { type: [string, 'null'] }
         created_at: { type: string, format: date-time }
         started_at: { type: [string, 'null'], format: date-time }
         finished_at: { type: [string, 'null'], format: date-time }

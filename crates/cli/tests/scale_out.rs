@@ -298,3 +298,70 @@ fn migrate_store_moves_a_sqlite_history_to_postgres() {
     let why = String::from_utf8_lossy(&out.stderr);
     assert!(why.contains("not empty"), "{why}");
 }
+
+/// A worker that stalls past its lease (`kill -STOP`, as a machine that hangs or drops off
+/// the network) loses the job to another worker; when it wakes (`kill -CONT`) its next write
+/// is refused, it stops the run and writes nothing: one success, by the other worker.
+#[test]
+fn a_worker_stalled_past_its_lease_writes_nothing_when_it_wakes() {
+    let url = fracfit_pgtest::database();
+    let rt = procs::runtime();
+    let store = store(&rt, &url);
+    let token = procs::token(&url);
+    let api = procs::api(&url, "stall-api");
+    let workers: Vec<Proc> = (0..2)
+        .map(|k| procs::worker(&url, &format!("stall-w{k}"), 1, 2.0))
+        .collect();
+    let e = procs::upload_synthetic(api.port, &token);
+    let (status, j) = procs::post(
+        api.port,
+        "/v1/calibrations",
+        &token,
+        None,
+        &procs::long_calibration(e),
+    )
+    .expect("submit");
+    assert_eq!(status, 202, "{j}");
+    let id = j["id"].as_i64().expect("id");
+    let running = wait_job(&rt, &store, id, Duration::from_secs(120), |j| {
+        j.state == JobState::Running && evaluations(j) >= 2
+    });
+    let stalled = owner(&running, &workers);
+    let signal = |sig: &str| {
+        let ok = std::process::Command::new("kill")
+            .args([sig, &workers[stalled].pid().to_string()])
+            .status()
+            .expect("kill");
+        assert!(ok.success(), "kill {sig}");
+    };
+    signal("-STOP");
+    let taken = wait_job(&rt, &store, id, Duration::from_secs(60), |j| j.claims == 2);
+    assert_ne!(owner(&taken, &workers), stalled);
+    signal("-CONT");
+    let done = wait_job(&rt, &store, id, Duration::from_secs(180), |j| {
+        j.state.is_terminal()
+    });
+    assert_eq!(done.state, JobState::Succeeded, "{done:?}");
+    assert_ne!(
+        owner(&done, &workers),
+        stalled,
+        "the result is the other worker's"
+    );
+    let attempts = rt.block_on(store.attempts(id)).expect("attempts");
+    let outcomes: Vec<Option<&str>> = attempts.iter().map(|a| a.outcome.as_deref()).collect();
+    assert_eq!(
+        outcomes,
+        [Some("lease expired"), Some("succeeded")],
+        "{attempts:?}"
+    );
+    // The woken worker learns it lost the job and says so.
+    let start = Instant::now();
+    while !workers[stalled].log_text().contains("lease lost") {
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "{}",
+            workers[stalled].log_text()
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}

@@ -295,3 +295,34 @@ async fn regression_a_job_naming_an_example_stored_only_the_name() {
     );
     service.stop().await;
 }
+
+/// The event stream's loop dropped database errors: a store that failed under it gave a
+/// stream that went quiet (and kept polling). Now it ends with an `error` event naming the
+/// failure. The store is broken for real: its events table is dropped under the server.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn regression_the_event_stream_dropped_store_errors_and_went_quiet() {
+    let path = db_path();
+    let (service, app) = serve_at(&path, 1, Limits::default()).await;
+    let experiment = upload_synthetic(&app).await;
+    let r = post_json(&app, "/v1/calibrations", coarse_calibration(experiment)).await;
+    assert_eq!(r.status, StatusCode::ACCEPTED, "{}", r.text);
+    let location = format!("/v1/calibrations/{}", r.body["id"]);
+    wait_for(&app, &location, state_is("succeeded")).await;
+    let pool = sqlx::SqlitePool::connect(&format!("sqlite://{}", path.display()))
+        .await
+        .expect("a second connection to the file");
+    sqlx::query("DROP TABLE job_events")
+        .execute(&pool)
+        .await
+        .expect("drop");
+    let events = tokio::time::timeout(
+        std::time::Duration::from_secs(30),
+        get(&app, &format!("{location}/events")),
+    )
+    .await
+    .expect("the stream ends instead of going quiet");
+    assert!(events.text.contains("event: error"), "{}", events.text);
+    assert!(events.text.contains("store error"), "{}", events.text);
+    assert!(!events.text.contains("event: progress"), "{}", events.text);
+    service.stop().await;
+}

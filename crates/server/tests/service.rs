@@ -53,6 +53,13 @@ async fn a_job_left_running_by_a_dead_process_runs_again_after_a_restart() {
     )
     .await;
     assert_eq!(done["attempts"], 1, "{done}");
+    let history = done["attempt_history"].as_array().expect("attempt history");
+    let outcomes: Vec<&str> = history
+        .iter()
+        .filter_map(|a| a["outcome"].as_str())
+        .collect();
+    assert_eq!(outcomes, ["lease expired", "succeeded"], "{done}");
+    assert_eq!(history[0]["worker"], "killed");
     service.stop().await;
 }
 

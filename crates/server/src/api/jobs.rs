@@ -8,7 +8,7 @@ use fracfit_specimen::error::json_error_field;
 use fracfit_store::{Job, JobKind, JobQuery, JobState, NewJob, Store};
 use serde::Serialize;
 
-use super::views::{JobView, job_view, path_of};
+use super::views::{JobView, attempt_view, job_view, path_of};
 use super::{AppState, PageQuery, body_bytes, page, parse_id, require_content_type};
 use crate::problem::Problem;
 use crate::specs::{CalibrationRequest, SimulationRequest};
@@ -183,8 +183,7 @@ pub async fn get_calibration(
     State(app): State<AppState>,
     Path(id): Path<String>,
 ) -> Result<Response, Problem> {
-    let job = job_of_kind(&app, JobKind::Calibration, &id).await?;
-    Ok(Json(job_view(job, true)).into_response())
+    one_job(&app, JobKind::Calibration, &id).await
 }
 
 /// `GET /v1/simulations/{id}`.
@@ -192,8 +191,16 @@ pub async fn get_simulation(
     State(app): State<AppState>,
     Path(id): Path<String>,
 ) -> Result<Response, Problem> {
-    let job = job_of_kind(&app, JobKind::Simulation, &id).await?;
-    Ok(Json(job_view(job, true)).into_response())
+    one_job(&app, JobKind::Simulation, &id).await
+}
+
+/// One job with its result and its attempt history.
+async fn one_job(app: &AppState, kind: JobKind, id: &str) -> Result<Response, Problem> {
+    let job = job_of_kind(app, kind, id).await?;
+    let attempts = app.store.attempts(job.id).await?;
+    let mut view = job_view(job, true);
+    view.attempt_history = Some(attempts.into_iter().map(attempt_view).collect());
+    Ok(Json(view).into_response())
 }
 
 async fn cancel(app: &AppState, kind: JobKind, id: &str) -> Result<Response, Problem> {

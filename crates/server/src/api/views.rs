@@ -49,6 +49,29 @@ pub struct JobView {
     error: Option<String>,
     spec: serde_json::Value,
     links: serde_json::Value,
+    /// Who ran it and how each run ended (one job's page only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub(crate) attempt_history: Option<Vec<AttemptView>>,
+}
+
+/// One claim of a job as the API shows it.
+#[derive(Debug, Serialize)]
+pub struct AttemptView {
+    attempt: i64,
+    worker: String,
+    started_at: String,
+    ended_at: Option<String>,
+    outcome: Option<String>,
+}
+
+pub(crate) fn attempt_view(a: fracfit_store::Attempt) -> AttemptView {
+    AttemptView {
+        attempt: a.attempt,
+        worker: a.worker,
+        started_at: rfc3339(a.started_at_ms),
+        ended_at: a.ended_at_ms.map(rfc3339),
+        outcome: a.outcome,
+    }
 }
 
 pub(crate) fn path_of(kind: JobKind, id: i64) -> String {
@@ -94,5 +117,6 @@ pub(crate) fn job_view(j: Job, with_result: bool) -> JobView {
         result: if with_result { j.result } else { None },
         error: j.error,
         spec: j.spec,
+        attempt_history: None,
     }
 }

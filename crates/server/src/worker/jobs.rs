@@ -219,6 +219,18 @@ mod tests {
         );
     }
 
+    /// A result that does not serialise was turned into a null by `unwrap_or_default`, and
+    /// the job was recorded as succeeded with no result. Now the job fails saying what did
+    /// not serialise.
+    #[test]
+    fn regression_a_result_that_did_not_serialise_succeeded_with_a_null_result() {
+        // JSON object keys must be strings: a map keyed by pairs does not serialise.
+        let bad: std::collections::BTreeMap<(i32, i32), f64> = [((1, 2), 3.0)].into();
+        let why = super::to_json("the summary", &bad).expect_err("cannot serialise");
+        assert!(why.starts_with("the summary does not serialise"), "{why}");
+        assert_eq!(super::to_json("a number", &1.5), Ok(serde_json::json!(1.5)));
+    }
+
     #[test]
     fn regression_a_panicking_job_body_killed_its_worker_and_left_the_job_running() {
         let out = guarded(|| panic!("index out of bounds"));

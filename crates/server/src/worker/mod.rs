@@ -237,7 +237,7 @@ impl Worker {
         };
         match written {
             Ok(Written::Held { .. }) => tracing::info!(outcome = outcome.name(), "ended"),
-            Ok(Written::Lost) => tracing::warn!("the job was another worker's by the end"),
+            Ok(Written::Lost) => hold.saw(Written::Lost),
             Err(e) => {
                 tracing::error!(error = %e, "storing the outcome failed; the lease will expire")
             }
