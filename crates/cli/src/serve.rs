@@ -86,6 +86,10 @@ pub struct ServeArgs {
     /// Reads need a token too (default: reads are open, writes need one).
     #[arg(long, env = "FRACFIT_PRIVATE_READS")]
     pub private_reads: bool,
+    /// An event stream closes after this long (s) and the client reconnects where it left
+    /// off, so streams spread over API processes.
+    #[arg(long, env = "FRACFIT_MAX_STREAM_S", default_value_t = fracfit_server::api::Limits::default().max_stream_s)]
+    pub max_stream_s: f64,
 }
 
 /// Arguments of `worker`.
@@ -161,9 +165,17 @@ pub fn run(args: &ServeArgs) -> anyhow::Result<()> {
         max_particles: args.max_particles as f64,
         max_queued: i64::try_from(args.max_queued)?,
         public_reads: !args.private_reads,
+        max_stream_s: stream_s(args.max_stream_s)?,
     };
     runtime()?.block_on(fracfit_server::serve(options))?;
     Ok(())
+}
+
+fn stream_s(s: f64) -> anyhow::Result<f64> {
+    if !(s.is_finite() && (0.1..=86_400.0).contains(&s)) {
+        anyhow::bail!("--max-stream-s must lie in [0.1, 86400] s, got {s}");
+    }
+    Ok(s)
 }
 
 /// Runs workers (no API) until SIGTERM or Ctrl-C.

@@ -3,6 +3,7 @@
 //! API and workers may run in one process or in many, on many machines sharing PostgreSQL.
 
 pub mod api;
+pub mod notices;
 pub mod problem;
 pub mod specs;
 pub mod worker;
@@ -197,6 +198,12 @@ impl Service {
     pub async fn open(options: &ServeOptions) -> Result<Self, ServeError> {
         let store = Store::connect(&options.database).await?;
         let pool = Arc::new(Pool::default());
+        let hub = Arc::new(notices::Hub::new(store.backend()));
+        tokio::spawn(notices::listen(
+            store.clone(),
+            Arc::clone(&pool),
+            Arc::clone(&hub),
+        ));
         let handles = worker::start(
             options.workers,
             store.clone(),
@@ -214,6 +221,7 @@ impl Service {
                 store,
                 workers: pool,
                 limits: options.limits,
+                events: hub,
             },
             workers: handles,
         })

@@ -457,6 +457,83 @@ async fn regression_live_progress_failed_silently_under_private_reads() {
     service.stop().await;
 }
 
+/// The event stream closes every 0.3 s here (`max_stream_s`), as it does behind a load
+/// balancer or when an API process goes away: the page opens it again with `Last-Event-ID`
+/// and draws every iteration once, none twice and none missed.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_closed_event_stream_is_resumed_with_last_event_id_and_draws_each_point_once() {
+    let dir = std::env::temp_dir().join(format!("fracfit-resume-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let limits = fracfit_server::api::Limits {
+        max_stream_s: 0.3,
+        ..Default::default()
+    };
+    let service = Service::start_with(&dir.join("fracfit.db"), 1, limits)
+        .await
+        .expect("service");
+    let base = listen(&service, "resume-token").await;
+    let port = free_port();
+    let _driver = chromedriver(port);
+    let c = browser(port).await;
+    open(&c, &format!("{base}/#/upload")).await;
+    let curve = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/dct_synthetic_lab.tsv"
+    ))
+    .expect("example curve");
+    let submit = r#"
+        const [curve] = arguments;
+        const auth = {"authorization": "Bearer resume-token"};
+        return fetch("/v1/experiments?name=lab", {method: "POST",
+                headers: Object.assign({"content-type": "text/csv"}, auth), body: curve})
+            .then(r => r.json())
+            .then(e => fetch("/v1/calibrations", {method: "POST",
+                headers: Object.assign({"content-type": "application/json"}, auth),
+                body: JSON.stringify({experiment_id: e.id, scene: "dct_homogeneous",
+                                      set: ["packing.radius_mm=1.0"]})}))
+            .then(r => r.json()).then(j => j.id);
+    "#;
+    let id = c
+        .execute(submit, vec![json!(curve)])
+        .await
+        .expect("submit")
+        .as_i64()
+        .expect("a job id");
+    open(&c, &format!("{base}/#/jobs/calibration/{id}")).await;
+    wait_text(&c, "#job-state", |t| t == "succeeded").await;
+    let events = service.state.store.events(id, 0).await.expect("events");
+    let joint = events
+        .iter()
+        .filter(|e| e.payload.get("replicate").is_none())
+        .count();
+    let start = Instant::now();
+    let (costs, connections) = loop {
+        let got = c
+            .execute(
+                "return [window.costs.length, window.streamConnections];",
+                vec![],
+            )
+            .await
+            .expect("costs");
+        let n = |k: usize| got[k].as_u64().unwrap_or(0) as usize;
+        if n(0) >= joint || start.elapsed() > Duration::from_secs(30) {
+            break (n(0), n(1));
+        }
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    };
+    assert_eq!(costs, joint, "one point per iteration, none twice");
+    assert!(
+        connections >= 2,
+        "the stream was resumed ({connections} connections)"
+    );
+    assert_eq!(text_of(&c, "#job-error").await, "", "no error shown");
+    let severe = severe_console_entries(&c).await;
+    assert!(severe.is_empty(), "console errors: {severe:?}");
+    c.close().await.expect("close session");
+    service.stop().await;
+}
+
 /// Gives the service an API token and serves it on a bound local port; returns its base URL.
 async fn listen(service: &Service, token: &str) -> String {
     service

@@ -1,11 +1,13 @@
-//! A job's attempt history (who ran it, from when to when, how it ended) and wake-ups from
-//! other processes (PostgreSQL's `LISTEN/NOTIFY`).
+//! A job's attempt history (who ran it, from when to when, how it ended) and notices from
+//! other processes (PostgreSQL's `LISTEN/NOTIFY`): jobs queued, cancels, new progress.
 
 use serde::Serialize;
 use sqlx::Row;
 use sqlx::postgres::PgListener;
 
-use crate::{Backend, CANCEL_CHANNEL, DatabaseUrl, JOBS_CHANNEL, Store, StoreError};
+use crate::{
+    Backend, CANCEL_CHANNEL, DatabaseUrl, EVENTS_CHANNEL, JOBS_CHANNEL, Store, StoreError,
+};
 
 /// One claim of a job by a worker.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
@@ -53,7 +55,9 @@ impl Store {
         };
         debug_assert_eq!(self.backend(), Backend::Postgres);
         let mut listener = PgListener::connect(url).await?;
-        listener.listen_all([JOBS_CHANNEL, CANCEL_CHANNEL]).await?;
+        listener
+            .listen_all([JOBS_CHANNEL, CANCEL_CHANNEL, EVENTS_CHANNEL])
+            .await?;
         Ok(Some(Notifications(listener)))
     }
 }
@@ -65,6 +69,8 @@ pub enum Notice {
     JobQueued,
     /// A client asked to cancel this running job.
     Cancel(i64),
+    /// This job has new progress, or has ended.
+    Progress(i64),
 }
 
 /// A PostgreSQL listener on fracfit's channels.
@@ -77,13 +83,12 @@ impl Notifications {
     pub async fn recv(&mut self) -> Result<Notice, StoreError> {
         loop {
             let n = self.0.recv().await?;
-            match n.channel() {
-                CANCEL_CHANNEL => {
-                    if let Ok(id) = n.payload().parse() {
-                        return Ok(Notice::Cancel(id));
-                    }
-                }
-                _ => return Ok(Notice::JobQueued),
+            let id = n.payload().parse();
+            match (n.channel(), id) {
+                (CANCEL_CHANNEL, Ok(id)) => return Ok(Notice::Cancel(id)),
+                (EVENTS_CHANNEL, Ok(id)) => return Ok(Notice::Progress(id)),
+                (JOBS_CHANNEL, _) => return Ok(Notice::JobQueued),
+                _ => {}
             }
         }
     }

@@ -2,7 +2,7 @@
 
 use crate::decode::event_of;
 use crate::queue::written;
-use crate::{Claim, JobEvent, ProgressEvent, Store, StoreError, Written, now_ms};
+use crate::{Claim, EVENTS_CHANNEL, JobEvent, ProgressEvent, Store, StoreError, Written, now_ms};
 
 impl Store {
     /// Records progress if the job is still this claim's: the job's latest progress, a
@@ -41,6 +41,10 @@ impl Store {
             .bind(&payload)
             .execute(&mut *tx)
             .await?;
+        }
+        if row.is_some() {
+            self.notify(&mut tx, EVENTS_CHANNEL, &claim.job_id.to_string())
+                .await?;
         }
         tx.commit().await?;
         written(row.as_ref())

@@ -37,6 +37,8 @@ pub use url::{Backend, DatabaseUrl};
 pub const JOBS_CHANNEL: &str = "fracfit_jobs";
 /// The PostgreSQL channel a cancel request is announced on, with the job id as payload.
 pub const CANCEL_CHANNEL: &str = "fracfit_cancel";
+/// The PostgreSQL channel new progress (or a job's end) is announced on, with the job id.
+pub const EVENTS_CHANNEL: &str = "fracfit_events";
 
 /// Store errors.
 #[derive(Debug, thiserror::Error)]

@@ -6,8 +6,8 @@ use sqlx::Row;
 
 use crate::decode::{JOB_COLUMNS, job_of};
 use crate::{
-    Backend, CANCEL_CHANNEL, Claim, JOBS_CHANNEL, Job, JobKind, JobOutcome, JobQuery, JobState,
-    NewJob, Recovered, Store, StoreError, Written, now_ms,
+    Backend, CANCEL_CHANNEL, Claim, EVENTS_CHANNEL, JOBS_CHANNEL, Job, JobKind, JobOutcome,
+    JobQuery, JobState, NewJob, Recovered, Store, StoreError, Written, now_ms,
 };
 
 /// The advisory lock that makes the queue-room check and the insert one step on PostgreSQL
@@ -67,7 +67,7 @@ impl Store {
     }
 
     /// `NOTIFY channel, payload` on PostgreSQL (delivered when `tx` commits); nothing on SQLite.
-    async fn notify(
+    pub(crate) async fn notify(
         &self,
         tx: &mut sqlx::Transaction<'_, sqlx::Any>,
         channel: &str,
@@ -185,6 +185,8 @@ impl Store {
         .await?;
         if row.is_some() {
             end_attempt(&mut tx, claim, state, now).await?;
+            self.notify(&mut tx, EVENTS_CHANNEL, &claim.job_id.to_string())
+                .await?;
         }
         tx.commit().await?;
         written(row.as_ref())

@@ -330,7 +330,7 @@ async fn experiments_scenes_tokens(store: Store) {
 }
 both!(uploads_scenes_and_tokens, experiments_scenes_tokens);
 
-/// PostgreSQL announces queued jobs and cancels to listeners in other connections; SQLite
+/// PostgreSQL announces queued jobs, progress and cancels to listeners in other connections; SQLite
 /// has no listener (its workers poll).
 async fn notifications(store: Store) {
     let listener = store.listen().await.expect("listen");
@@ -345,7 +345,19 @@ async fn notifications(store: Store) {
         n.expect("in time").expect("notice"),
         fracfit_store::Notice::JobQueued
     );
-    store.claim("w", 60_000).await.expect("claim").expect("job");
+    let running = store.claim("w", 60_000).await.expect("claim").expect("job");
+    let event = ProgressEvent {
+        store_event: true,
+        iteration: Some(1),
+        evaluations: Some(1),
+        best_cost: None,
+        payload: json!({}),
+    };
+    let w = store.progress(running.claim(), 60_000, &event).await;
+    assert!(matches!(w, Ok(Written::Held { .. })));
+    let n = tokio::time::timeout(Duration::from_secs(10), listener.recv()).await;
+    let notice = n.expect("in time").expect("notice");
+    assert_eq!(notice, fracfit_store::Notice::Progress(queued.id));
     store.cancel(queued.id).await.expect("cancel");
     let n = tokio::time::timeout(Duration::from_secs(10), listener.recv()).await;
     assert_eq!(
@@ -353,7 +365,10 @@ async fn notifications(store: Store) {
         fracfit_store::Notice::Cancel(queued.id)
     );
 }
-both!(queued_jobs_and_cancels_are_announced, notifications);
+both!(
+    queued_jobs_progress_and_cancels_are_announced,
+    notifications
+);
 
 /// `migrate-store`: every row of one store, ids kept, into a new one of the other backend;
 /// ids continue after the copied ones; a destination with rows is refused.

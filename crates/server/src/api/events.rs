@@ -1,23 +1,26 @@
 //! `GET /v1/calibrations/{id}/events`: a calibration's progress as server-sent events.
 
 use std::convert::Infallible;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use axum::extract::{Path, State};
 use axum::http::{HeaderMap, StatusCode};
 use axum::response::sse::{Event, KeepAlive, Sse};
 use fracfit_store::{JobKind, Store, StoreError};
 use futures_util::stream::{self, Stream};
+use tokio::sync::broadcast;
 
 use super::AppState;
 use super::jobs::job_of_kind;
 use super::views::job_view;
+use crate::notices::news_of;
 use crate::problem::Problem;
 
 /// `GET /v1/calibrations/{id}/events`: one server-sent event per optimiser iteration
 /// (`progress`, its `id` the event's row id), then one `end` event with the job's final
 /// state. Events come from the store, so any API process streams what any worker wrote; a
-/// reconnecting client's `Last-Event-ID` resumes after the last event it got.
+/// reconnecting client's `Last-Event-ID` resumes after the last event it got. A stream still
+/// open after `max_stream_s` closes without `end`, and the client reconnects.
 pub async fn calibration_events(
     State(app): State<AppState>,
     Path(id): Path<String>,
@@ -28,6 +31,9 @@ pub async fn calibration_events(
         store: app.store.clone(),
         id: job.id,
         after: last_event_id(&headers)?,
+        wake: app.events.subscribe(),
+        until: Instant::now() + Duration::from_secs_f64(app.limits.max_stream_s),
+        fallback: app.events.fallback,
         done: false,
         pending: Vec::new(),
     };
@@ -35,12 +41,13 @@ pub async fn calibration_events(
         if let Some(e) = poll.pending.pop() {
             return Some((Ok(e), poll));
         }
-        if poll.done {
+        // Past its time the stream closes without `end`: the client reconnects.
+        if poll.done || Instant::now() >= poll.until {
             return None;
         }
         poll.fetch().await;
         if poll.pending.is_empty() {
-            tokio::time::sleep(Duration::from_millis(300)).await;
+            news_of(&mut poll.wake, poll.id, poll.fallback).await;
         }
         // A comment line keeps the stream moving between polls.
         Some((Ok(Event::default().comment("poll")), poll))
@@ -77,6 +84,12 @@ struct Poll {
     after: i64,
     done: bool,
     pending: Vec<Event>,
+    /// Notices of new progress (PostgreSQL), so the stream reads the store when there is news.
+    wake: broadcast::Receiver<i64>,
+    /// How long it waits without news before reading anyway.
+    fallback: Duration,
+    /// When the stream closes (`Limits::max_stream_s`).
+    until: Instant,
 }
 
 /// An event whose data is a JSON value (its `Display` is the JSON text, and cannot fail).

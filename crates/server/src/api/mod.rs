@@ -44,6 +44,9 @@ pub struct Limits {
     pub max_queued: i64,
     /// Whether reads need no token.
     pub public_reads: bool,
+    /// An event stream is closed after this long (s); clients reconnect with `Last-Event-ID`,
+    /// so long streams spread over the API processes behind a load balancer.
+    pub max_stream_s: f64,
 }
 
 impl Default for Limits {
@@ -54,6 +57,7 @@ impl Default for Limits {
             max_particles: 150_000.0,
             max_queued: 1000,
             public_reads: true,
+            max_stream_s: 300.0,
         }
     }
 }
@@ -67,6 +71,8 @@ pub struct AppState {
     pub workers: Arc<Pool>,
     /// Limits.
     pub limits: Limits,
+    /// Progress notices for this process's event streams.
+    pub events: Arc<crate::notices::Hub>,
 }
 
 /// 415 unless the request's content type is one of `allowed` (parameters ignored).

@@ -1,14 +1,11 @@
-//! A worker's hold on a running job: the lease it renews, the flags its job body reads, and
-//! the wake-ups from other processes.
+//! A worker's hold on a running job: the lease it renews and the flags its job body reads.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use fracfit_store::{Claim, Notice, ProgressEvent, Store, Written};
+use fracfit_store::{Claim, ProgressEvent, Store, Written};
 use tokio::runtime::Handle;
-
-use super::Pool;
 
 /// How long a claim holds, how often it is renewed and how often idle workers look at the
 /// queue. The one definition of these defaults (the CLI's `--lease-s` sets `lease_ms`).
@@ -118,32 +115,5 @@ impl Hold {
                 }
             }
         })
-    }
-}
-
-/// On PostgreSQL, wakes this process's idle workers when any process queues a job and
-/// stops a job running here when any process cancels it. Nothing on SQLite.
-pub(crate) async fn listen(store: Store, pool: Arc<Pool>) {
-    let mut listener = loop {
-        match store.listen().await {
-            Ok(Some(l)) => break l,
-            Ok(None) => return,
-            Err(e) => {
-                tracing::warn!(error = %e, "cannot listen for notices; retrying in 5 s");
-                tokio::time::sleep(Duration::from_secs(5)).await;
-            }
-        }
-    };
-    while !pool.shutdown.load(Ordering::Relaxed) {
-        match listener.recv().await {
-            Ok(Notice::JobQueued) => pool.kick(),
-            Ok(Notice::Cancel(id)) => pool.cancel(id),
-            Err(e) => {
-                // Notices sent while disconnected are gone: look at the queue once.
-                tracing::warn!(error = %e, "notice listener failed; reconnecting");
-                tokio::time::sleep(Duration::from_secs(1)).await;
-                pool.kick();
-            }
-        }
     }
 }

@@ -115,8 +115,7 @@ fn hostname() -> String {
         .unwrap_or_else(|| "localhost".into())
 }
 
-/// Starts `n` worker threads (and, on PostgreSQL, this process's notice listener); they
-/// stop after `pool.stop_all()` once their job is done.
+/// Starts `n` worker threads; they stop after `pool.stop_all()` once their job is done.
 pub fn start(
     n: usize,
     store: Store,
@@ -125,9 +124,6 @@ pub fn start(
     lease: LeaseOptions,
 ) -> Vec<std::thread::JoinHandle<()>> {
     pool.size.store(n, Ordering::Relaxed);
-    if n > 0 {
-        handle.spawn(lease::listen(store.clone(), Arc::clone(&pool)));
-    }
     let host = hostname();
     (0..n)
         .map(|k| {
