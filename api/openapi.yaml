@@ -222,6 +222,7 @@ components:
         max_evals: { type: integer, minimum: 1, maximum: 10000, default: 150 }
         starts: { type: integer, minimum: 1, maximum: 64, default: 1 }
         seed: { type: integer, default: 0 }
+        realisations: { type: integer, minimum: 1, maximum: 16, default: 1, description: "Microstructure realisations per forward run (a generated microstructure's seed, seed + 1, …, in parallel): their mean curve is fitted and the result's realisations gives the band of their spread" }
         time_budget_s: { type: number }
         points: { type: integer, minimum: 10, maximum: 2000, default: 100 }
         peak_weight: { type: number, default: 0 }

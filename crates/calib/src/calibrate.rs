@@ -360,6 +360,14 @@ impl Calibrator<'_> {
             warnings.push(format!("not converged: {}", acc.ended.termination));
         }
         let figures = Figures::of(f.residuals, &best.residuals, &best.curve);
+        let realisations = match self.forward.band(&self.space, &best.u) {
+            Some(Ok(band)) => Some(band),
+            Some(Err(why)) => {
+                warnings.push(format!("no realisation band at the optimum: {why}"));
+                None
+            }
+            None => None,
+        };
         Ok(Calibration {
             parameters,
             correlation: Correlation {
@@ -386,6 +394,7 @@ impl Calibrator<'_> {
             curve_measured: self.measured[0].points(),
             measured: self.measured[0].summary(),
             replicates: None,
+            realisations,
             identifiability: information,
             residual_points: f.residuals.len(),
             config: self.config,

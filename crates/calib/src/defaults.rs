@@ -14,3 +14,5 @@ pub const SEED: u64 = 0;
 pub const POINTS: usize = 100;
 /// Parameters fitted when none are named.
 pub const FIT: &str = "strength,fracture_energy";
+/// Microstructure realisations per forward evaluation (1: the scene's own draw only).
+pub const REALISATIONS: usize = 1;

@@ -15,6 +15,16 @@ pub const STEPS_OVER_RANGE: f64 = 100.0;
 pub trait Forward: Send + Sync {
     /// The simulated curve `[[cmod_mm, force_n], …]`, or why the run failed.
     fn curve(&self, space: &Space, u: &[f64]) -> Result<Vec<[f64; 2]>, String>;
+
+    /// The spread of the curves behind [`Forward::curve`] at `u`, for a model that averages
+    /// several (microstructure realisations); `None` for one that does not.
+    fn band(
+        &self,
+        _space: &Space,
+        _u: &[f64],
+    ) -> Option<Result<crate::realisations::Band, String>> {
+        None
+    }
 }
 
 /// What the last forward run was: the model's size and the solver level.

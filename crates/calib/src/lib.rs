@@ -6,7 +6,7 @@
 //! [`simplex`] and [`lm`] are the two solvers; [`progress`] reports each iteration;
 //! [`uncertainty`] gives standard errors and the information's eigen-analysis; [`profile`]
 //! gives profile-likelihood intervals; [`identify`] words the identifiability warnings;
-//! [`replicates`] reports replicate specimens; [`report`] holds the result; [`calibrate`]
+//! [`replicates`] reports replicate specimens; [`realisations`] averages microstructure draws; [`report`] holds the result; [`calibrate`]
 //! ties them together; [`twin`] makes synthetic "measured" curves for the regression tests.
 
 pub mod calibrate;
@@ -21,6 +21,7 @@ pub mod objective;
 pub mod params;
 pub mod profile;
 pub mod progress;
+pub mod realisations;
 pub mod replicates;
 pub mod report;
 pub mod residuals;

@@ -93,6 +93,10 @@ pub struct Calibration {
     /// With several curves: each replicate's own fit, the spread and the outliers.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub replicates: Option<ReplicateReport>,
+    /// With microstructure realisations: their mean (which `curve_fit` is) and the band of
+    /// their spread at the fitted parameters.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub realisations: Option<crate::realisations::Band>,
     /// Compared points.
     pub residual_points: usize,
     /// The configuration used.

@@ -8,11 +8,12 @@ use std::sync::Arc;
 use anyhow::Context;
 use clap::Args;
 use fracfit_calib::defaults;
+use fracfit_calib::realisations::ForwardModel;
 use fracfit_calib::replicates::ReplicateReport;
 use fracfit_calib::uncertainty::{Identifiability, combination};
 use fracfit_calib::{
     Calibration, ColumnChoice, FitOptions, ForceUnit, MeasuredCurve, Param, Progress, ProgressSink,
-    ReadOptions, SceneForward, Space, calibrate,
+    ReadOptions, Space, calibrate,
 };
 
 use crate::plot::{Series, svg};
@@ -50,6 +51,10 @@ pub struct CalibrateArgs {
     /// Seed of the start design.
     #[arg(long, default_value_t = defaults::SEED)]
     pub seed: u64,
+    /// Microstructure realisations per forward run (a generated microstructure's seed, seed
+    /// + 1, …, run in parallel): the mean curve is fitted and the result gives their band.
+    #[arg(long, default_value_t = defaults::REALISATIONS)]
+    pub realisations: usize,
     /// Force column when the file has several: a name, or `mean` (default: the only one, or
     /// the mean of a min/max pair).
     #[arg(long, default_value = "auto")]
@@ -121,14 +126,14 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
             describe(path, curve);
         }
     }
-    let forward = SceneForward::for_curves(&scene, &measured);
+    let model = ForwardModel::new(&scene, args.realisations, &measured)?;
     let quiet = args.quiet;
     let sink: ProgressSink = Arc::new(move |p: &Progress| {
         if !quiet {
             eprintln!("{}", progress_line(p));
         }
     });
-    let mut result = calibrate(&forward, space, &measured, config, sink)?;
+    let mut result = calibrate(model.forward(), space, &measured, config, sink)?;
     if let Some(r) = result.replicates.as_mut() {
         for (fit, path) in r.curves.iter_mut().zip(&args.data) {
             fit.label = path.display().to_string();
@@ -224,6 +229,20 @@ fn plot(r: &Calibration) -> String {
         points: &r.curve_fit,
         colour: "#c0392b",
     });
+    // The realisations' 95 % band as its two edges.
+    let edges: Vec<Vec<[f64; 2]>> = r.realisations.as_ref().map_or_else(Vec::new, |b| {
+        [2, 3]
+            .iter()
+            .map(|&k| b.curve.iter().map(|p| [p[0], p[k]]).collect())
+            .collect()
+    });
+    for (edge, name) in edges.iter().zip(["band, lower 95 %", "band, upper 95 %"]) {
+        series.push(Series {
+            name,
+            points: edge,
+            colour: "#e59866",
+        });
+    }
     svg(&title, "CMOD (mm)", &series)
 }
 
@@ -268,6 +287,16 @@ fn print_table(r: &Calibration) {
     ];
     for (k, v) in rows {
         println!("{k:<30} {v}");
+    }
+    if let Some(b) = &r.realisations {
+        let peaks: Vec<String> = b.peak_force_n.iter().map(|p| format!("{p:.0}")).collect();
+        println!(
+            "{:<30} {} (seeds {:?}), peak forces {} N; the fit is to their mean, --plot draws the 95 % band",
+            "microstructure realisations",
+            b.realisations,
+            b.seeds,
+            peaks.join(", ")
+        );
     }
     if let Some(id) = &r.identifiability {
         print_identifiability(id);

@@ -549,6 +549,22 @@ fn calibrate_with_several_data_files_fits_replicates_and_plots_every_curve() {
         stderr.contains(&broken_arg) && stderr.contains("line"),
         "{stderr}"
     );
+    // Realisations of a scene without a generated microstructure: refused, naming the flag.
+    let bad = fracfit(&[
+        "calibrate",
+        "--scene",
+        &scene,
+        "--data",
+        &data,
+        "--realisations",
+        "4",
+    ]);
+    let stderr = String::from_utf8_lossy(&bad.stderr);
+    assert!(!bad.status.success());
+    assert!(
+        stderr.contains("realisations") && stderr.contains("generated microstructure"),
+        "{stderr}"
+    );
     for p in [soft, strong, broken, plot] {
         let _ = std::fs::remove_file(p);
     }

@@ -145,6 +145,9 @@ pub struct CalibrationRequest {
     /// Seed of the start design.
     #[serde(default = "default_seed")]
     pub seed: u64,
+    /// Microstructure realisations per forward run (a generated microstructure only).
+    #[serde(default = "default_realisations")]
+    pub realisations: usize,
     /// Wall-time budget (s).
     #[serde(default)]
     pub time_budget_s: Option<f64>,
@@ -177,6 +180,9 @@ fn default_starts() -> usize {
 }
 fn default_seed() -> u64 {
     defaults::SEED
+}
+fn default_realisations() -> usize {
+    defaults::REALISATIONS
 }
 fn default_points() -> usize {
     defaults::POINTS
@@ -241,6 +247,7 @@ impl CalibrationRequest {
         let scene = self.scene.resolve(&self.set, max_particles)?;
         let params = Param::parse_list(&self.fit.join(","))?;
         let space = Space::new(&scene, &params, &self.bounds)?;
+        fracfit_calib::realisations::check(&scene, self.realisations)?;
         let config = FitOptions {
             solver: &self.solver,
             max_evals: self.max_evals,

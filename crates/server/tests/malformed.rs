@@ -207,6 +207,26 @@ async fn malformed_requests_get_the_right_4xx_problem_and_change_nothing() {
             422,
             Some("experiment_id"),
         ),
+        // Realisations: only of a generated microstructure, 1..=16 of them.
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            calibration_case(id, json!({"realisations": 4})),
+            422,
+            Some("realisations"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            calibration_case(
+                id,
+                json!({"scene": "dct_heterogeneous_case2", "realisations": 0}),
+            ),
+            422,
+            Some("realisations"),
+        ),
         // Replicates: exactly one of the two curve fields, each id once, each one stored.
         bad(
             post.clone(),

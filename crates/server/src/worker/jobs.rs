@@ -6,9 +6,8 @@ use std::sync::Arc;
 
 use std::time::Duration;
 
-use fracfit_calib::{
-    Calibrator, Control, MeasuredCurve, Progress, ProgressSink, SceneForward, Stop,
-};
+use fracfit_calib::realisations::ForwardModel;
+use fracfit_calib::{Calibrator, Control, MeasuredCurve, Progress, ProgressSink, Stop};
 use fracfit_specimen::simulate::{StepProgress, simulate};
 use fracfit_store::{Job, ProgressEvent, Store};
 use tokio::runtime::Handle;
@@ -38,7 +37,10 @@ pub(super) fn calibration(store: &Store, handle: &Handle, job: &Job, hold: &Hold
             Err(why) => return Outcome::Failed(why),
         }
     }
-    let forward = SceneForward::for_curves(&plan.scene, &curves);
+    let model = match ForwardModel::new(&plan.scene, request.realisations, &curves) {
+        Ok(m) => m,
+        Err(e) => return Outcome::Failed(e.to_string()),
+    };
     let budget = match fracfit_calib::calibrate::time_budget(plan.config.time_budget_s) {
         Ok(b) => b,
         Err(e) => return Outcome::Failed(e.to_string()),
@@ -62,7 +64,7 @@ pub(super) fn calibration(store: &Store, handle: &Handle, job: &Job, hold: &Hold
         handle2.block_on(hold2.progress(&store2, &event));
     });
     let calibrator = Calibrator {
-        forward: &forward,
+        forward: model.forward(),
         space: plan.space,
         measured: &curves,
         replicate: None,
@@ -79,7 +81,7 @@ pub(super) fn calibration(store: &Store, handle: &Handle, job: &Job, hold: &Hold
                 Ok(v) => v,
                 Err(why) => return Outcome::Failed(why),
             };
-            if let (Some(obj), Some(info)) = (value.as_object_mut(), forward.last_run()) {
+            if let (Some(obj), Some(info)) = (value.as_object_mut(), model.last_run()) {
                 match to_json("the scene summary", &info) {
                     Ok(v) => obj.insert("scene_summary".into(), v),
                     Err(why) => return Outcome::Failed(why),
