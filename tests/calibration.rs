@@ -328,3 +328,27 @@ fn gregoire_envelope_calibration_converges_and_bilinear_softening_fits_it_better
         linear.rms_error_pct_of_peak
     );
 }
+
+/// The Jacobian's columns run in parallel (issue 19): a Levenberg–Marquardt fit on one
+/// thread and on the machine's threads gives the same result bit for bit — values, errors,
+/// forward-run count and fitted curve — since the runs are counted, recorded and used in the
+/// columns' order whatever order they finish in.
+#[test]
+fn a_fit_is_bit_identical_on_one_thread_and_on_many() {
+    let case = &cases()[1];
+    let measured = clean_twin(case);
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("a pool")
+        .install(|| fit(&case.truth, &measured, Method::Lm));
+    let many = fit(&case.truth, &measured, Method::Lm);
+    assert_eq!(one.evaluations, many.evaluations);
+    assert_eq!(one.curve_fit, many.curve_fit);
+    for (key, a) in &one.parameters {
+        let b = &many.parameters[key];
+        assert_eq!(a.value.to_bits(), b.value.to_bits(), "{key}");
+        assert_eq!(a.std_error, b.std_error, "{key}");
+    }
+    assert_eq!(one.identifiability, many.identifiability);
+}

@@ -51,7 +51,9 @@ pub struct RunInfo {
 pub struct SceneForward {
     /// The scene with the run's stop set at the measured final CMOD.
     pub scene: Scene,
-    cache: Mutex<CondensationCache>,
+    /// Caches of condensed operators, one per run in flight: a run takes one (or a new one)
+    /// and puts it back, so runs at several points go on in parallel.
+    caches: Mutex<Vec<CondensationCache>>,
     last: Mutex<Option<RunInfo>>,
 }
 
@@ -69,7 +71,7 @@ impl SceneForward {
             .min(final_cmod_mm / STEPS_OVER_RANGE);
         Self {
             scene,
-            cache: Mutex::new(CondensationCache::default()),
+            caches: Mutex::new(Vec::new()),
             last: Mutex::new(None),
         }
     }
@@ -91,10 +93,27 @@ impl SceneForward {
 
     /// Condensed-operator lookups answered from the cache, and those that condensed.
     pub fn cache_counts(&self) -> (usize, usize) {
-        self.cache
+        self.caches
             .lock()
-            .map(|c| (c.hits, c.misses))
+            .map(|all| {
+                all.iter()
+                    .fold((0, 0), |(h, m), c| (h + c.hits, m + c.misses))
+            })
             .unwrap_or((0, 0))
+    }
+
+    fn take_cache(&self) -> Result<CondensationCache, String> {
+        let mut all = self
+            .caches
+            .lock()
+            .map_err(|_| "the condensation caches were poisoned by a panicked run".to_string())?;
+        Ok(all.pop().unwrap_or_default())
+    }
+
+    fn put_cache(&self, cache: CondensationCache) {
+        if let Ok(mut all) = self.caches.lock() {
+            all.push(cache);
+        }
     }
 }
 
@@ -102,11 +121,10 @@ impl Forward for SceneForward {
     fn curve(&self, space: &Space, u: &[f64]) -> Result<Vec<[f64; 2]>, String> {
         let scene = space.apply(&self.scene, u);
         scene.validate().map_err(|e| e.to_string())?;
-        let mut cache = self
-            .cache
-            .lock()
-            .map_err(|_| "the condensation cache was poisoned by a panicked run".to_string())?;
-        let sim = simulate_cached(&scene, &mut cache, &mut |_| {}).map_err(|e| e.to_string())?;
+        let mut cache = self.take_cache()?;
+        let run = simulate_cached(&scene, &mut cache, &mut |_| {});
+        self.put_cache(cache);
+        let sim = run.map_err(|e| e.to_string())?;
         let s = sim.summary;
         if let Ok(mut last) = self.last.lock() {
             *last = Some(RunInfo {

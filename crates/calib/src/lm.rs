@@ -1,13 +1,11 @@
 //! Levenberg–Marquardt on a finite-difference Jacobian, built on argmin's `Solver` trait
 //! (argmin has no LM). Marquardt's scaling: (JᵀJ + λ·diag JᵀJ) δ = −Jᵀr.
 
-use argmin::core::{
-    Error, IterState, KV, Operator, Problem, Solver, TerminationReason, TerminationStatus,
-};
+use argmin::core::{Error, IterState, KV, Problem, Solver, TerminationReason, TerminationStatus};
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
-use crate::objective::fd_jacobian;
+use crate::objective::{BatchOperator, fd_jacobian};
 
 /// The LM state argmin carries: parameters, Jacobian columns, residuals.
 pub type LmState = IterState<Vec<f64>, (), Vec<Vec<f64>>, (), Vec<f64>, f64>;
@@ -86,7 +84,7 @@ fn step(jac: &[Vec<f64>], r: &[f64], damping: f64) -> Option<Vec<f64>> {
 
 impl<O> Solver<O, LmState> for LevenbergMarquardt
 where
-    O: Operator<Param = Vec<f64>, Output = Vec<f64>>,
+    O: BatchOperator,
 {
     fn name(&self) -> &str {
         "Levenberg-Marquardt (finite-difference Jacobian)"
@@ -103,7 +101,7 @@ where
             .ok_or_else(|| Error::msg("Levenberg-Marquardt needs an initial point"))?;
         let r = problem.apply(&u)?;
         let jac = fd_jacobian(
-            |v| problem.apply(&v.to_vec()),
+            |points| problem.problem("apply_all", |o| o.apply_all(points)),
             &u,
             &r,
             self.settings.fd_step,
@@ -144,7 +142,7 @@ where
                 }
                 // At the last point too: the uncertainty needs the Jacobian at the optimum.
                 let jt = fd_jacobian(
-                    |v| problem.apply(&v.to_vec()),
+                    |points| problem.problem("apply_all", |o| o.apply_all(points)),
                     &trial,
                     &rt,
                     self.settings.fd_step,

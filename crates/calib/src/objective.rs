@@ -7,6 +7,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use argmin::core::{CostFunction, Error, Operator};
+use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::forward::Forward;
@@ -179,19 +180,51 @@ impl<'a> Objective<'a> {
             return Err(Error::new(stop));
         }
         self.control.evaluations.fetch_add(1, Ordering::Relaxed);
-        let outcome = if u.iter().all(|x| x.is_finite()) {
-            self.forward.curve(self.space, u).and_then(|curve| {
-                let r = self.residuals.evaluate(&curve);
-                if r.iter().all(|x| x.is_finite()) {
-                    Ok((r, curve))
-                } else {
-                    Err("the simulated curve is not finite".to_string())
-                }
-            })
-        } else {
-            Err(format!("non-finite parameter point {u:?}"))
-        };
-        let (r, curve) = match outcome {
+        Ok(self.book(u, self.run(u)))
+    }
+
+    /// The residual vectors at several points (a Jacobian's columns), the forward runs in
+    /// parallel. Counted, recorded and answered in the points' order, so the result and the
+    /// best point are those of one run after the other; when a stop could fall inside the
+    /// batch (a budget with less room than the batch) the points run one by one instead.
+    pub fn residual_vectors(&self, points: &[Vec<f64>]) -> Result<Vec<Vec<f64>>, Error> {
+        let room = self.control.stop().is_none()
+            && self.control.evaluations.load(Ordering::Relaxed) + points.len()
+                <= self.control.max_evaluations;
+        if points.len() < 2 || !room {
+            return points.iter().map(|u| self.residual_vector(u)).collect();
+        }
+        self.own.fetch_add(points.len(), Ordering::Relaxed);
+        self.control
+            .evaluations
+            .fetch_add(points.len(), Ordering::Relaxed);
+        let runs: Vec<_> = points.par_iter().map(|u| self.run(u)).collect();
+        Ok(points
+            .iter()
+            .zip(runs)
+            .map(|(u, run)| self.book(u, run))
+            .collect())
+    }
+
+    /// One forward run's residuals and curve, or why it failed.
+    fn run(&self, u: &[f64]) -> Result<(Vec<f64>, Vec<[f64; 2]>), String> {
+        if !u.iter().all(|x| x.is_finite()) {
+            return Err(format!("non-finite parameter point {u:?}"));
+        }
+        self.forward.curve(self.space, u).and_then(|curve| {
+            let r = self.residuals.evaluate(&curve);
+            if r.iter().all(|x| x.is_finite()) {
+                Ok((r, curve))
+            } else {
+                Err("the simulated curve is not finite".to_string())
+            }
+        })
+    }
+
+    /// Records a run (a failure at the penalty, the best point so far) and gives its
+    /// residuals.
+    fn book(&self, u: &[f64], run: Result<(Vec<f64>, Vec<[f64; 2]>), String>) -> Vec<f64> {
+        let (r, curve) = match run {
             Ok(ok) => ok,
             Err(why) => {
                 if let Ok(mut log) = self.log.lock() {
@@ -213,30 +246,46 @@ impl<'a> Objective<'a> {
                 curve,
             });
         }
-        Ok(r)
+        r
     }
 
     /// Forward-difference Jacobian of the residuals in u at `u` (where `r` = residuals there).
     pub fn jacobian(&self, u: &[f64], r: &[f64], step: f64) -> Result<Vec<Vec<f64>>, Error> {
-        fd_jacobian(|v| self.residual_vector(v), u, r, step)
+        fd_jacobian(|points| self.residual_vectors(points), u, r, step)
     }
 }
 
-/// Forward-difference Jacobian, column by column (`columns[k][i]` = ∂rᵢ/∂uₖ).
+/// Forward-difference Jacobian (`columns[k][i]` = ∂rᵢ/∂uₖ); `f` gives the residuals at every
+/// perturbed point at once, so its runs may go on in parallel.
 pub fn fd_jacobian(
-    mut f: impl FnMut(&[f64]) -> Result<Vec<f64>, Error>,
+    f: impl FnOnce(&[Vec<f64>]) -> Result<Vec<Vec<f64>>, Error>,
     u: &[f64],
     r: &[f64],
     step: f64,
 ) -> Result<Vec<Vec<f64>>, Error> {
-    let mut columns = Vec::with_capacity(u.len());
-    for k in 0..u.len() {
-        let mut v = u.to_vec();
-        v[k] += step;
-        let rk = f(&v)?;
-        columns.push(rk.iter().zip(r).map(|(a, b)| (a - b) / step).collect());
+    let points: Vec<Vec<f64>> = (0..u.len())
+        .map(|k| {
+            let mut v = u.to_vec();
+            v[k] += step;
+            v
+        })
+        .collect();
+    Ok(f(&points)?
+        .iter()
+        .map(|rk| rk.iter().zip(r).map(|(a, b)| (a - b) / step).collect())
+        .collect())
+}
+
+/// An operator that evaluates several points at once (the LM Jacobian's columns).
+pub trait BatchOperator: Operator<Param = Vec<f64>, Output = Vec<f64>> {
+    /// The outputs at `points`, in order.
+    fn apply_all(&self, points: &[Vec<f64>]) -> Result<Vec<Vec<f64>>, Error>;
+}
+
+impl BatchOperator for &Objective<'_> {
+    fn apply_all(&self, points: &[Vec<f64>]) -> Result<Vec<Vec<f64>>, Error> {
+        self.residual_vectors(points)
     }
-    Ok(columns)
 }
 
 impl CostFunction for &Objective<'_> {
