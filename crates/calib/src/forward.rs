@@ -18,13 +18,25 @@ pub trait Forward: Send + Sync {
 
     /// The spread of the curves behind [`Forward::curve`] at `u`, for a model that averages
     /// several (microstructure realisations); `None` for one that does not.
-    fn band(
-        &self,
-        _space: &Space,
-        _u: &[f64],
-    ) -> Option<Result<crate::realisations::Band, String>> {
+    fn band(&self, _space: &Space, _u: &[f64]) -> Option<Result<Band, String>> {
         None
     }
+}
+
+/// The spread of the curves a forward model averages (microstructure realisations,
+/// `crate::realisations`) at the fitted parameters.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Band {
+    /// Realisations run.
+    pub realisations: usize,
+    /// Their microstructure seeds.
+    pub seeds: Vec<u64>,
+    /// What the band is.
+    pub meaning: String,
+    /// `[[cmod_mm, mean_n, lower_n, upper_n], …]`.
+    pub curve: Vec<[f64; 4]>,
+    /// Each realisation's peak force (N).
+    pub peak_force_n: Vec<f64>,
 }
 
 /// What the last forward run was: the model's size and the solver level.

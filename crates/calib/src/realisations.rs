@@ -4,10 +4,10 @@
 //! the spread of the N curves as a band.
 
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 
 use crate::CalibError;
 use crate::curve::MeasuredCurve;
+pub use crate::forward::Band;
 use crate::forward::{Forward, SceneForward};
 use crate::params::Space;
 use crate::residuals::interpolate;
@@ -21,21 +21,6 @@ const T_975: [f64; 15] = [
     12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
     2.145, 2.131,
 ];
-
-/// The spread of the N realisations' curves at the fitted parameters.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Band {
-    /// Realisations run.
-    pub realisations: usize,
-    /// Their microstructure seeds.
-    pub seeds: Vec<u64>,
-    /// What the band is.
-    pub meaning: String,
-    /// `[[cmod_mm, mean_n, lower_n, upper_n], …]`.
-    pub curve: Vec<[f64; 4]>,
-    /// Each realisation's peak force (N).
-    pub peak_force_n: Vec<f64>,
-}
 
 /// N realisations of one heterogeneous scene as one forward model.
 #[derive(Debug)]
