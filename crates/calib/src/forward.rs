@@ -63,9 +63,12 @@ pub struct RunInfo {
 pub struct SceneForward {
     /// The scene with the run's stop set at the measured final CMOD.
     pub scene: Scene,
-    /// Caches of condensed operators, one per run in flight: a run takes one (or a new one)
-    /// and puts it back, so runs at several points go on in parallel.
+    /// Caches of condensed operators, one per run in flight: a run takes one and puts it
+    /// back, so runs at several points go on in parallel.
     caches: Mutex<Vec<CondensationCache>>,
+    /// Every operator condensed so far (shared): a run that finds no free cache starts from
+    /// these instead of condensing again.
+    known: Mutex<CondensationCache>,
     last: Mutex<Option<RunInfo>>,
 }
 
@@ -84,6 +87,7 @@ impl SceneForward {
         Self {
             scene,
             caches: Mutex::new(Vec::new()),
+            known: Mutex::new(CondensationCache::default()),
             last: Mutex::new(None),
         }
     }
@@ -119,10 +123,20 @@ impl SceneForward {
             .caches
             .lock()
             .map_err(|_| "the condensation caches were poisoned by a panicked run".to_string())?;
-        Ok(all.pop().unwrap_or_default())
+        if let Some(cache) = all.pop() {
+            return Ok(cache);
+        }
+        drop(all);
+        self.known
+            .lock()
+            .map(|k| k.share())
+            .map_err(|_| "the condensed operators were poisoned by a panicked run".to_string())
     }
 
     fn put_cache(&self, cache: CondensationCache) {
+        if let Ok(mut known) = self.known.lock() {
+            known.absorb(&cache);
+        }
         if let Ok(mut all) = self.caches.lock() {
             all.push(cache);
         }

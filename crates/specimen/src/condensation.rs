@@ -56,6 +56,26 @@ fn elastic_part(scene: &Scene) -> Option<crate::microstructure::MicrostructureSp
 }
 
 impl CondensationCache {
+    /// A cache holding the same operators (shared, not copied) with its counters at zero:
+    /// a forward run in parallel with this cache's starts warm.
+    pub fn share(&self) -> Self {
+        Self {
+            entries: self.entries.clone(),
+            nominals: self.nominals.clone(),
+            ..Self::default()
+        }
+    }
+
+    /// Takes in the operators of `other` this cache does not have.
+    pub fn absorb(&mut self, other: &Self) {
+        for (k, v) in &other.entries {
+            self.entries.entry(k.clone()).or_insert_with(|| v.clone());
+        }
+        for (k, v) in &other.nominals {
+            self.nominals.entry(k.clone()).or_insert_with(|| v.clone());
+        }
+    }
+
     /// The key of a scene (and its growth, for the reduced level on `"everywhere"`).
     pub fn key(scene: &Scene, growth: Option<&Growth>) -> String {
         let everywhere = scene.fracture_region == crate::scene::FractureRegion::Everywhere;
