@@ -10,26 +10,11 @@ use std::sync::Arc;
 
 use fracfit_calib::twin::{TwinOptions, twin_curve};
 use fracfit_calib::{Param, SceneForward, SolverConfig, Space, calibrate};
-use fracfit_specimen::Scene;
-
-fn case2() -> Scene {
-    let path = format!(
-        "{}/../examples/dct_heterogeneous_case2.json",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
-    let set = [
-        "packing.radius_mm=1.5",
-        "loading.max_cmod_mm=0.5",
-        "solver.tolerance=1e-3",
-    ]
-    .map(String::from);
-    Scene::parse(&text, &set).expect("valid scene")
-}
+use fracfit_tests::case2_coarse;
 
 #[test]
 fn mastic_and_interface_strengths_are_recovered_or_reported_as_undetermined() {
-    let truth = case2();
+    let truth = case2_coarse();
     let fit = Param::parse_list("mastic.strength,interface.strength").expect("phase names");
     let measured = twin_curve(
         &truth,

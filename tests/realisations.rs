@@ -10,21 +10,7 @@ use fracfit_calib::realisations::{ForwardModel, Realisations};
 use fracfit_calib::residuals::interpolate;
 use fracfit_calib::{Forward, Param, SceneForward, Space};
 use fracfit_specimen::Scene;
-
-fn case2() -> Scene {
-    let path = format!(
-        "{}/../examples/dct_heterogeneous_case2.json",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
-    let set = [
-        "packing.radius_mm=1.5",
-        "loading.max_cmod_mm=0.5",
-        "solver.tolerance=1e-3",
-    ]
-    .map(String::from);
-    Scene::parse(&text, &set).expect("valid scene")
-}
+use fracfit_tests::{case2_coarse, example_scene};
 
 fn seed_of(scene: &Scene) -> u64 {
     scene
@@ -37,7 +23,7 @@ fn seed_of(scene: &Scene) -> u64 {
 
 #[test]
 fn four_realisations_give_a_band_that_holds_a_fifth() {
-    let scene = case2();
+    let scene = case2_coarse();
     let fit = Param::parse_list("strength,fracture_energy").expect("names");
     let space = Space::new(&scene, &fit, &Default::default()).expect("space");
     let u = space.unbounded(&space.specs.iter().map(|s| s.initial).collect::<Vec<_>>());
@@ -111,18 +97,11 @@ fn four_realisations_give_a_band_that_holds_a_fifth() {
 
 #[test]
 fn realisations_need_a_generated_microstructure_and_a_count_in_range() {
-    let homogeneous = {
-        let path = format!(
-            "{}/../examples/dct_homogeneous.json",
-            env!("CARGO_MANIFEST_DIR")
-        );
-        let text = std::fs::read_to_string(&path).expect("scene");
-        Scene::parse(&text, &[]).expect("valid")
-    };
+    let homogeneous = example_scene("dct_homogeneous.json", &[]);
     for (scene, n, says) in [
         (&homogeneous, 4, "generated microstructure"),
-        (&case2(), 0, "1..=16"),
-        (&case2(), 17, "1..=16"),
+        (&case2_coarse(), 0, "1..=16"),
+        (&case2_coarse(), 17, "1..=16"),
     ] {
         let e = ForwardModel::new(scene, n, &[]).expect_err("refused");
         let text = e.to_string();

@@ -38,6 +38,19 @@ pub fn example_scene(name: &str, set: &[&str]) -> fracfit_specimen::Scene {
     fracfit_specimen::Scene::parse(&example(name), &set).expect("scene")
 }
 
+/// Heterogeneous case 2 coarse enough for a fit in the suite: R = 1.5 mm, to CMOD 0.5 mm, a
+/// 10⁻³ solver tolerance (2.5–4 s a run).
+pub fn case2_coarse() -> fracfit_specimen::Scene {
+    example_scene(
+        "dct_heterogeneous_case2.json",
+        &[
+            "packing.radius_mm=1.5",
+            "loading.max_cmod_mm=0.5",
+            "solver.tolerance=1e-3",
+        ],
+    )
+}
+
 /// Elastic CMOD compliance of a three-point-bend beam of any span, Guinea, Pastor, Planas &
 /// Elices (1998, Int. J. Fract. 89, 103–116): CMOD = 6PSa/(E′BW²)·V(α, β), α = a/W, β = S/W,
 /// V = 0.8 − 1.7α + 2.4α² + 0.66/(1 − α)² + (4/β)(−0.04 − 0.58α + 1.47α² − 2.04α³);

@@ -183,15 +183,13 @@ fn mean_sd(x: &[f64]) -> (f64, f64) {
 }
 
 impl Forward for Realisations {
-    /// The mean curve of the realisations, on the first one's CMODs.
+    /// The mean curve of the realisations, on the first one's CMODs (the band's middle).
     fn curve(&self, space: &Space, u: &[f64]) -> Result<Vec<[f64; 2]>, String> {
-        let curves = self.curves(space, u)?;
-        Ok(grid(&curves)
-            .into_iter()
-            .map(|cmod| {
-                let forces: Vec<f64> = curves.iter().map(|c| interpolate(c, cmod)).collect();
-                [cmod, mean_sd(&forces).0]
-            })
+        Ok(self
+            .band_at(space, u)?
+            .curve
+            .iter()
+            .map(|p| [p[0], p[1]])
             .collect())
     }
 

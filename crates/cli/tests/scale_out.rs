@@ -61,6 +61,22 @@ fn owner(j: &fracfit_store::Job, workers: &[Proc]) -> usize {
         .unwrap_or_else(|| panic!("{name} is none of the worker processes"))
 }
 
+/// Uploads the synthetic curve and submits a calibration of several seconds; its id.
+fn submit_long(port: u16, token: &str) -> i64 {
+    let e = procs::upload_synthetic(port, token);
+    let body = procs::long_calibration(e);
+    let (status, j) = procs::post(port, "/v1/calibrations", token, None, &body).expect("submit");
+    assert_eq!(status, 202, "{j}");
+    j["id"].as_i64().expect("id")
+}
+
+/// Waits until job `id` runs and has made a few forward runs; the job as it is then.
+fn running(rt: &tokio::runtime::Runtime, store: &Store, id: i64) -> fracfit_store::Job {
+    wait_job(rt, store, id, Duration::from_secs(120), |j| {
+        j.state == JobState::Running && evaluations(j) >= 2
+    })
+}
+
 #[test]
 fn three_worker_and_two_api_processes_run_300_jobs_once_each_through_kills() {
     let url = fracfit_pgtest::database();
@@ -74,17 +90,7 @@ fn three_worker_and_two_api_processes_run_300_jobs_once_each_through_kills() {
     let ports: Vec<u16> = apis.iter().map(|a| a.port).collect();
 
     // A calibration of several seconds: its worker is killed mid-run below.
-    let e = procs::upload_synthetic(ports[0], &token);
-    let (status, long) = procs::post(
-        ports[0],
-        "/v1/calibrations",
-        &token,
-        None,
-        &procs::long_calibration(e),
-    )
-    .expect("submit");
-    assert_eq!(status, 202, "{long}");
-    let long_id = long["id"].as_i64().expect("id");
+    let long_id = submit_long(ports[0], &token);
 
     // 20 clients, 15 jobs each, each client starting on one API and going over to the other
     // when its API is gone (the idempotency key makes the retry safe). They pause halfway
@@ -110,10 +116,7 @@ fn three_worker_and_two_api_processes_run_300_jobs_once_each_through_kills() {
         })
         .collect();
     halfway.wait();
-    let running = wait_job(&rt, &store, long_id, Duration::from_secs(120), |j| {
-        j.state == JobState::Running && evaluations(j) >= 2
-    });
-    let victim = owner(&running, &workers);
+    let victim = owner(&running(&rt, &store, long_id), &workers);
     workers[victim].kill();
     apis[1].kill();
     resume.wait();
@@ -199,21 +202,8 @@ fn a_job_cancelled_through_one_api_stops_on_the_worker_running_it() {
     let workers: Vec<Proc> = (0..2)
         .map(|k| procs::worker(&url, &format!("cancel-w{k}"), 1, 3.0))
         .collect();
-    let e = procs::upload_synthetic(apis[0].port, &token);
-    let (status, j) = procs::post(
-        apis[0].port,
-        "/v1/calibrations",
-        &token,
-        None,
-        &procs::long_calibration(e),
-    )
-    .expect("submit");
-    assert_eq!(status, 202, "{j}");
-    let id = j["id"].as_i64().expect("id");
-    let running = wait_job(&rt, &store, id, Duration::from_secs(120), |j| {
-        j.state == JobState::Running && evaluations(j) >= 2
-    });
-    let runner = owner(&running, &workers);
+    let id = submit_long(apis[0].port, &token);
+    let runner = owner(&running(&rt, &store, id), &workers);
     let path = format!("/v1/calibrations/{id}/cancel");
     let (status, _) =
         procs::post(apis[1].port, &path, &token, None, &serde_json::json!({})).expect("cancel");
@@ -312,21 +302,8 @@ fn a_worker_stalled_past_its_lease_writes_nothing_when_it_wakes() {
     let workers: Vec<Proc> = (0..2)
         .map(|k| procs::worker(&url, &format!("stall-w{k}"), 1, 2.0))
         .collect();
-    let e = procs::upload_synthetic(api.port, &token);
-    let (status, j) = procs::post(
-        api.port,
-        "/v1/calibrations",
-        &token,
-        None,
-        &procs::long_calibration(e),
-    )
-    .expect("submit");
-    assert_eq!(status, 202, "{j}");
-    let id = j["id"].as_i64().expect("id");
-    let running = wait_job(&rt, &store, id, Duration::from_secs(120), |j| {
-        j.state == JobState::Running && evaluations(j) >= 2
-    });
-    let stalled = owner(&running, &workers);
+    let id = submit_long(api.port, &token);
+    let stalled = owner(&running(&rt, &store, id), &workers);
     let signal = |sig: &str| {
         let ok = std::process::Command::new("kill")
             .args([sig, &workers[stalled].pid().to_string()])

@@ -371,6 +371,34 @@ async fn series_names(c: &Client) -> Vec<String> {
 }
 
 /// A headless Chromium session through a chromedriver on `port`.
+/// From the page: keeps `token` in its storage, uploads the bundled curve and submits a
+/// DC(T) calibration at `radius_mm`, all through the API; the job id.
+async fn submit_in_page(c: &Client, token: &str, radius_mm: &str) -> i64 {
+    let curve = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/dct_synthetic_lab.tsv"
+    ))
+    .expect("example curve");
+    let submit = r#"
+        const [curve, token, radius] = arguments;
+        localStorage.setItem("fracfit-token", token);
+        const auth = {"authorization": "Bearer " + token};
+        return fetch("/v1/experiments?name=lab", {method: "POST",
+                headers: Object.assign({"content-type": "text/csv"}, auth), body: curve})
+            .then(r => r.json())
+            .then(e => fetch("/v1/calibrations", {method: "POST",
+                headers: Object.assign({"content-type": "application/json"}, auth),
+                body: JSON.stringify({experiment_id: e.id, scene: "dct_homogeneous",
+                                      set: ["packing.radius_mm=" + radius]})}))
+            .then(r => r.json()).then(j => j.id);
+    "#;
+    c.execute(submit, vec![json!(curve), json!(token), json!(radius_mm)])
+        .await
+        .expect("submit")
+        .as_i64()
+        .expect("a job id")
+}
+
 async fn browser(port: u16) -> Client {
     let mut caps = serde_json::Map::new();
     caps.insert(
@@ -409,30 +437,7 @@ async fn regression_live_progress_failed_silently_under_private_reads() {
     // The upload page reads nothing, so nothing is refused before the token is set.
     open(&c, &format!("{base}/#/upload")).await;
     // The token in the page's storage, an experiment and a calibration through the API.
-    let curve = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../examples/dct_synthetic_lab.tsv"
-    ))
-    .expect("example curve");
-    let submit = r#"
-        const [curve] = arguments;
-        localStorage.setItem("fracfit-token", "private-token");
-        const auth = {"authorization": "Bearer private-token"};
-        return fetch("/v1/experiments?name=lab", {method: "POST",
-                headers: Object.assign({"content-type": "text/csv"}, auth), body: curve})
-            .then(r => r.json())
-            .then(e => fetch("/v1/calibrations", {method: "POST",
-                headers: Object.assign({"content-type": "application/json"}, auth),
-                body: JSON.stringify({experiment_id: e.id, scene: "dct_homogeneous",
-                                      set: ["packing.radius_mm=1.5"]})}))
-            .then(r => r.json()).then(j => j.id);
-    "#;
-    let id = c
-        .execute(submit, vec![json!(curve)])
-        .await
-        .expect("submit")
-        .as_i64()
-        .expect("a job id");
+    let id = submit_in_page(&c, "private-token", "1.5").await;
     open(&c, &format!("{base}/#/jobs/calibration/{id}")).await;
     wait_text(&c, "#job-state", |t| t == "succeeded").await;
     // The progress events reached the page: one point of the cost plot per iteration.
@@ -477,29 +482,7 @@ async fn a_closed_event_stream_is_resumed_with_last_event_id_and_draws_each_poin
     let _driver = chromedriver(port);
     let c = browser(port).await;
     open(&c, &format!("{base}/#/upload")).await;
-    let curve = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../examples/dct_synthetic_lab.tsv"
-    ))
-    .expect("example curve");
-    let submit = r#"
-        const [curve] = arguments;
-        const auth = {"authorization": "Bearer resume-token"};
-        return fetch("/v1/experiments?name=lab", {method: "POST",
-                headers: Object.assign({"content-type": "text/csv"}, auth), body: curve})
-            .then(r => r.json())
-            .then(e => fetch("/v1/calibrations", {method: "POST",
-                headers: Object.assign({"content-type": "application/json"}, auth),
-                body: JSON.stringify({experiment_id: e.id, scene: "dct_homogeneous",
-                                      set: ["packing.radius_mm=1.0"]})}))
-            .then(r => r.json()).then(j => j.id);
-    "#;
-    let id = c
-        .execute(submit, vec![json!(curve)])
-        .await
-        .expect("submit")
-        .as_i64()
-        .expect("a job id");
+    let id = submit_in_page(&c, "resume-token", "1.0").await;
     open(&c, &format!("{base}/#/jobs/calibration/{id}")).await;
     wait_text(&c, "#job-state", |t| t == "succeeded").await;
     let events = service.state.store.events(id, 0).await.expect("events");
