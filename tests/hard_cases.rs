@@ -1,9 +1,8 @@
 //! The hard-case suite (issue "numerical stability on hard cases"): every scene in
 //! `tests/hard_cases/` names its expected outcome and a time cap. Each run must end that way
 //! within its cap: with the energy balanced to 1 % (`balanced`), or with a typed error of the
-//! named kind (`no_convergence`, `singular`, `scene_error:FIELD`). A snap-back ends in
-//! `no_convergence` until path following is built; that is the expected outcome written in
-//! those files, not a pass by default.
+//! named kind (`no_convergence`, `singular`, `scene_error:FIELD`). A case may also ask for at
+//! least so many snap-backs (`min_snap_backs`) or path-followed steps (`min_followed_steps`).
 
 use std::path::PathBuf;
 use std::sync::mpsc;
@@ -21,6 +20,25 @@ struct Case {
     set: Vec<String>,
     expect: String,
     time_cap: Duration,
+    min_snap_backs: usize,
+    min_followed_steps: usize,
+}
+
+/// What a run ended in, in the files' words, and what path following did.
+struct Outcome {
+    kind: String,
+    followed_steps: usize,
+    snap_backs: Vec<fracfit_specimen::simulate::SnapBackSummary>,
+}
+
+impl From<String> for Outcome {
+    fn from(kind: String) -> Self {
+        Self {
+            kind,
+            followed_steps: 0,
+            snap_backs: Vec::new(),
+        }
+    }
 }
 
 fn read_case(path: &std::path::Path) -> Case {
@@ -33,6 +51,10 @@ fn read_case(path: &std::path::Path) -> Case {
             .clone()
     };
     let string = |k: &str| field(k).as_str().map(str::to_string).expect(k);
+    let count = |k: &str| {
+        v.get(k)
+            .map_or(0, |c| c.as_u64().expect(k).try_into().expect(k))
+    };
     Case {
         name: path
             .file_stem()
@@ -48,21 +70,28 @@ fn read_case(path: &std::path::Path) -> Case {
             .collect(),
         expect: string("expect"),
         time_cap: Duration::from_secs_f64(field("time_cap_s").as_f64().expect("time_cap_s")),
+        min_snap_backs: count("min_snap_backs"),
+        min_followed_steps: count("min_followed_steps"),
     }
 }
 
-/// What a run ended in, in the files' words.
-fn outcome(case_example: &str, set: &[String]) -> String {
+/// What a run ended in.
+fn outcome(case_example: &str, set: &[String]) -> Outcome {
     let scene = Scene::parse(&example(case_example), set).and_then(|s| s.validate().map(|_| s));
     let scene = match scene {
         Ok(s) => s,
-        Err(e) => return format!("scene_error:{}", e.field_name()),
+        Err(e) => return format!("scene_error:{}", e.field_name()).into(),
     };
-    match simulate(&scene, &mut |_| {}) {
+    let kind = match simulate(&scene, &mut |_| {}) {
         Ok(sim) => {
             let s = sim.summary;
-            let finite = s.curve.iter().flatten().all(|v| v.is_finite());
-            if finite && s.peak_force_n > 0.0 && s.energy_balance_error <= 0.01 {
+            let finite = s
+                .curve
+                .iter()
+                .chain(&s.traced_curve)
+                .flatten()
+                .all(|v| v.is_finite());
+            let kind = if finite && s.peak_force_n > 0.0 && s.energy_balance_error <= 0.01 {
                 "balanced".into()
             } else {
                 format!(
@@ -70,13 +99,19 @@ fn outcome(case_example: &str, set: &[String]) -> String {
                     100.0 * s.energy_balance_error,
                     s.peak_force_n
                 )
-            }
+            };
+            return Outcome {
+                kind,
+                followed_steps: s.followed_steps,
+                snap_backs: s.snap_backs,
+            };
         }
         Err(SimulateError::Scene(e)) => format!("scene_error:{}", e.field_name()),
         Err(SimulateError::Solver(DemError::NoConvergence { .. })) => "no_convergence".into(),
         Err(SimulateError::Solver(DemError::SingularSystem { .. })) => "singular".into(),
         Err(e) => format!("other error: {e}"),
-    }
+    };
+    kind.into()
 }
 
 #[test]
@@ -101,16 +136,34 @@ fn every_hard_case_ends_as_its_file_expects_within_its_time_cap() {
         });
         let got = rx
             .recv_timeout(case.time_cap)
-            .unwrap_or_else(|_| format!("still running after {:?}", case.time_cap));
+            .unwrap_or_else(|_| format!("still running after {:?}", case.time_cap).into());
         let wall = start.elapsed().as_secs_f64();
         println!(
-            "{:<36} expected {:<32} got {:<32} {wall:.2} s",
-            case.name, case.expect, got
+            "{:<36} expected {:<32} got {:<32} {wall:.2} s, {} followed steps, {} snap-backs",
+            case.name,
+            case.expect,
+            got.kind,
+            got.followed_steps,
+            got.snap_backs.len()
         );
-        if got != case.expect {
+        for j in &got.snap_backs {
+            println!(
+                "    snap-back at CMOD {:.5} mm: {:.1} N to {:.1} N, {:.3e} J",
+                j.cmod_mm, j.force_before_n, j.force_after_n, j.released_j
+            );
+        }
+        let path_ok = got.snap_backs.len() >= case.min_snap_backs
+            && got.followed_steps >= case.min_followed_steps;
+        if got.kind != case.expect || !path_ok {
             wrong.push(format!(
-                "{}: expected {}, got {got}",
-                case.name, case.expect
+                "{}: expected {} (≥ {} snap-backs, ≥ {} followed steps), got {} ({}, {})",
+                case.name,
+                case.expect,
+                case.min_snap_backs,
+                case.min_followed_steps,
+                got.kind,
+                got.snap_backs.len(),
+                got.followed_steps
             ));
         }
     }

@@ -197,9 +197,9 @@ fn write_plot(path: &PathBuf, s: &Summary) -> anyhow::Result<()> {
         s.cmod_at_peak_mm,
         s.radius_mm
     );
-    let series = [
+    let mut series = vec![
         Series {
-            name: "force–CMOD",
+            name: "force–CMOD (as a CMOD-controlled machine records it)",
             points: &s.curve,
             colour: "#c0392b",
         },
@@ -209,6 +209,13 @@ fn write_plot(path: &PathBuf, s: &Summary) -> anyhow::Result<()> {
             colour: "#2471a3",
         },
     ];
+    if !s.traced_curve.is_empty() {
+        series.push(Series {
+            name: "force–CMOD, traced path (through the snap-backs)",
+            points: &s.traced_curve,
+            colour: "#7d8c8d",
+        });
+    }
     std::fs::write(
         path,
         svg(&title, "CMOD or load-point displacement (mm)", &series),
@@ -304,6 +311,19 @@ fn print_table(s: &Summary) {
         (
             "steps / iterations / factorisations",
             format!("{} / {} / {}", s.steps, s.iterations, s.factorisations),
+        ),
+        (
+            "path following",
+            format!(
+                "{} steps, {} snap-backs{}",
+                s.followed_steps,
+                s.snap_backs.len(),
+                s.snap_backs
+                    .iter()
+                    .map(|j| j.force_before_n - j.force_after_n)
+                    .reduce(f64::max)
+                    .map_or(String::new(), |d| format!(" (largest drop {d:.1} N)"))
+            ),
         ),
         ("stopped", s.stop_reason.clone()),
         ("setup (condensation)", format!("{:.2} s", s.setup_s)),

@@ -169,6 +169,70 @@ fn simulate_json_has_the_documented_keys_and_writes_the_curve() {
     let _ = std::fs::remove_file(plot);
 }
 
+/// A brittle DC(T) snaps back: the JSON lists the snap-backs and the traced path beside the
+/// machine's curve, the plot draws both, and the table says how many.
+#[test]
+fn simulate_a_snap_back_reports_the_jumps_and_plots_the_traced_path() {
+    let plot = std::env::temp_dir().join(format!("fracfit-snap-{}.svg", std::process::id()));
+    let svg_arg = plot.to_string_lossy().to_string();
+    let scene = example("dct_homogeneous.json");
+    let set = [
+        "--set",
+        "packing.radius_mm=1.5",
+        "--set",
+        "material.strength_mpa=10",
+        "--set",
+        "material.fracture_energy_j_m2=20",
+        "--set",
+        "loading.max_cmod_mm=0.065",
+    ];
+    let mut args = vec!["simulate", scene.as_str(), "--json", "--plot", &svg_arg];
+    args.extend(set);
+    let out = fracfit(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let jumps = v["snap_backs"].as_array().expect("snap_backs");
+    assert!(!jumps.is_empty(), "no snap-back");
+    for key in [
+        "step",
+        "cmod_mm",
+        "force_before_n",
+        "force_after_n",
+        "released_j",
+    ] {
+        assert!(jumps[0][key].is_number(), "snap-back without {key}");
+    }
+    let traced = v["traced_curve"].as_array().expect("traced_curve");
+    assert_eq!(
+        traced.len(),
+        v["steps"].as_u64().expect("steps") as usize + 1
+    );
+    assert!(v["followed_steps"].as_u64().expect("followed_steps") > 0);
+    let svg = std::fs::read_to_string(&plot).expect("plot");
+    assert_eq!(
+        svg.matches("<polyline").count(),
+        3,
+        "machine, load point, traced"
+    );
+    assert!(svg.contains("traced path"));
+    let _ = std::fs::remove_file(plot);
+    let mut args = vec!["simulate", scene.as_str()];
+    args.extend(set);
+    let table = String::from_utf8_lossy(&fracfit(&args).stdout).to_string();
+    let line = table
+        .lines()
+        .find(|l| l.starts_with("path following"))
+        .unwrap_or_else(|| panic!("no path-following row: {table}"));
+    assert!(
+        line.contains(&format!("{} snap-backs", jumps.len())),
+        "{line}"
+    );
+}
+
 #[test]
 fn simulate_heterogeneous_writes_the_crack_events_and_pictures_at_the_end_and_at_a_cmod() {
     let dir = std::env::temp_dir().join(format!("fracfit-crack-{}", std::process::id()));

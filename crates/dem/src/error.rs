@@ -36,15 +36,21 @@ pub enum DemError {
     /// A load step did not converge even at the smallest step size.
     #[error(
         "step {step} (CMOD {cmod_mm:.4} mm) did not converge: residual force {residual_n:.3e} N \
-         at the smallest step; the response may snap back here"
+         at the smallest step{}{}",
+        if *following { " of path following (after CMOD control failed)" } else { "" },
+        element.map_or(String::new(), |k| format!("; it diverged, largest at element {k}"))
     )]
     NoConvergence {
         /// Step number.
         step: usize,
-        /// Target CMOD (mm).
+        /// Target CMOD (mm), or the last converged one under path following.
         cmod_mm: f64,
         /// Largest residual force at the last iterate (N).
         residual_n: f64,
+        /// True when path following (not CMOD control) failed.
+        following: bool,
+        /// Where the last try diverged: the element with the largest residual.
+        element: Option<usize>,
     },
     /// The lazy reduced level needed more iterated variables than it may hold.
     #[error(

@@ -114,6 +114,9 @@ pub fn run(
         displacement: Vec::new(),
         unknowns: free,
         failures: out.failures,
+        // The servo holds the CMOD: a snap-back is a dynamic jump here, not a traced path.
+        snap_backs: Vec::new(),
+        followed_steps: 0,
     };
     Ok((run, info))
 }

@@ -13,7 +13,7 @@ pub use crate::condensation::CondensationCache;
 pub use crate::error::SimulateError;
 use crate::model::Model;
 use crate::post::crack::{self, CrackEvent};
-pub use crate::summary::{EnergySummary, LazySummary, Summary};
+pub use crate::summary::{EnergySummary, LazySummary, SnapBackSummary, Summary};
 
 use crate::scene::{Scene, SceneError, SolverLevel, mm};
 /// Progress after each step (re-exported for callers that do not depend on `dem`).
@@ -307,7 +307,9 @@ pub fn simulate_cached(
     let ligament_area_m2 = model.crack.ligament_m() * model.thickness_m;
     let peak = crate::peak::peak(&records);
     let last = records.last().copied().unwrap_or_default();
-    let astm = area(records.iter().map(|r| (r.cmod_m, r.force_n))) / ligament_area_m2;
+    // The machine's curve: what a lab under CMOD control records (jumps at snap-backs).
+    let (machine, _) = quasi_static::path_following::machine_records(&records);
+    let astm = area(machine.iter().map(|r| (r.cmod_m, r.force_n))) / ligament_area_m2;
     let summary = Summary {
         specimen: scene.specimen.name().into(),
         solver: match (level, fallback) {
@@ -371,14 +373,24 @@ pub fn simulate_cached(
         },
         test_duration_s: 1e3 * last.cmod_m / scene.loading.cmod_rate_mm_per_s,
         wall_s: start.elapsed().as_secs_f64(),
-        curve: records
+        curve: machine
             .iter()
             .map(|r| [1e3 * r.cmod_m, r.force_n])
             .collect(),
-        curve_load_point: records
+        curve_load_point: machine
             .iter()
             .map(|r| [1e3 * r.load_point_m, r.force_n])
             .collect(),
+        followed_steps: run.followed_steps,
+        traced_curve: if run.snap_backs.is_empty() {
+            Vec::new()
+        } else {
+            records
+                .iter()
+                .map(|r| [1e3 * r.cmod_m, r.force_n])
+                .collect()
+        },
+        snap_backs: run.snap_backs.into_iter().map(Into::into).collect(),
     };
     Ok(Simulation {
         summary,

@@ -105,10 +105,47 @@ pub struct Summary {
     pub test_duration_s: f64,
     /// Wall time (s).
     pub wall_s: f64,
-    /// [[cmod_mm, force_n], ...].
+    /// [[cmod_mm, force_n], ...]: what a CMOD-controlled machine records, CMOD never
+    /// falling (a snap-back is a drop at one CMOD).
     pub curve: Vec<[f64; 2]>,
-    /// [[displacement_mm, force_n], ...]: pin opening (DC(T)) or mid-span deflection (SE(B)).
+    /// [[displacement_mm, force_n], ...]: pin opening (DC(T)) or mid-span deflection (SE(B)),
+    /// at the points of `curve`.
     pub curve_load_point: Vec<[f64; 2]>,
+    /// Steps taken under path following (where CMOD control could not go on).
+    pub followed_steps: usize,
+    /// Every snap-back of the traced path: a jump of `curve`.
+    pub snap_backs: Vec<SnapBackSummary>,
+    /// [[cmod_mm, force_n], ...]: the traced equilibrium path, CMOD falling through each
+    /// snap-back; only when there is one (else it is `curve`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub traced_curve: Vec<[f64; 2]>,
+}
+
+/// A snap-back (`summary.snap_backs`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SnapBackSummary {
+    /// Step of the traced path where the CMOD turned back.
+    pub step: usize,
+    /// CMOD of the jump (mm).
+    pub cmod_mm: f64,
+    /// Force before the jump (N).
+    pub force_before_n: f64,
+    /// Force after it (N).
+    pub force_after_n: f64,
+    /// Energy the bonds dissipate across it on the traced path (J).
+    pub released_j: f64,
+}
+
+impl From<fracfit_dem::quasi_static::SnapBack> for SnapBackSummary {
+    fn from(s: fracfit_dem::quasi_static::SnapBack) -> Self {
+        Self {
+            step: s.step,
+            cmod_mm: 1e3 * s.cmod_m,
+            force_before_n: s.force_before_n,
+            force_after_n: s.force_after_n,
+            released_j: s.released_j,
+        }
+    }
 }
 
 /// What the lazy level reports (`summary.lazy`).

@@ -2,6 +2,7 @@
 //! over any [`Level`]; [`run`] drives the full level.
 
 use super::iteration::StepFailure;
+use super::path_following::{self, Control};
 use super::{Failure, FullLevel, Problem, Progress, Record, Run, Settings, StopReason};
 use crate::element::{Element, ElementState};
 use crate::error::DemError;
@@ -23,6 +24,8 @@ struct Track {
     /// Slope of the last accepted step (N/m), none before the first.
     slope: Option<f64>,
     states: Vec<ElementState>,
+    /// The states the last accepted step started from.
+    before: Vec<ElementState>,
 }
 
 /// Runs the CMOD-controlled quasi-static analysis on the full system.
@@ -52,6 +55,8 @@ pub trait Level {
     fn committed(&mut self, _out: &LevelOutput) {}
     /// Global displacements for state z, if the level can give them.
     fn displacement(&self, z: &[f64], load_n: f64) -> Option<Vec<f64>>;
+    /// Σ δn over elements `bonds` at state z (m): what [`Control::Opening`] holds.
+    fn opening_m(&self, z: &[f64], bonds: &[usize]) -> f64;
     /// Iterations a step may take and still let the next step grow and keep the factor. A
     /// Newton level converges in a few; the secant iteration converges linearly, in about
     /// ten, and counting it as struggling kept its steps at the first step's size.
@@ -76,8 +81,8 @@ pub fn residual_tolerance_n(tolerance_n: f64, load_n: f64) -> f64 {
 /// What a level's step needs.
 #[derive(Debug)]
 pub struct LevelInput<'s> {
-    /// Target CMOD (m).
-    pub target_m: f64,
+    /// What the step holds fixed, and its target.
+    pub control: Control,
     /// Predicted state.
     pub z: Vec<f64>,
     /// Predicted load (N).
@@ -95,6 +100,8 @@ pub struct LevelInput<'s> {
 pub struct LevelOutput {
     /// State.
     pub z: Vec<f64>,
+    /// CMOD (m).
+    pub cmod_m: f64,
     /// Load (N).
     pub load_n: f64,
     /// Element states to commit.
@@ -107,7 +114,58 @@ pub struct LevelOutput {
     pub iterations: usize,
 }
 
-/// Drives a level through the CMOD steps: prediction, step control, energy, stopping.
+/// How the steps are controlled.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Mode {
+    /// CMOD control.
+    Cmod,
+    /// Local arc length, since CMOD control failed past `held_m`; back to CMOD control with
+    /// steps of `cmod_step_m` once the CMOD passes `held_m` again.
+    Following { held_m: f64, cmod_step_m: f64 },
+}
+
+/// CMOD step cuts in a row before a step goes over to path following (a factor of 256).
+const CUTS_BEFORE_FOLLOWING: usize = 8;
+
+/// Largest growth of the relative energy imbalance in one damaging step before it is retaken
+/// smaller (–). At 2·10⁻³ a brittle DC(T) (10 MPa, 20 J/m²) took its small snap-backs as CMOD
+/// steps, each 10⁻³ out, and ended 1.1 % out of balance.
+const MAX_STEP_IMBALANCE: f64 = 5e-4;
+
+/// Goes over to path following from the committed state, if any bond softens there: the
+/// mode (CMOD control failed past `held_m`) and the first step of the summed opening.
+fn start_following(
+    elements: &[Element],
+    track: &mut Track,
+    settings: &Settings,
+    held_m: f64,
+) -> Option<(Mode, f64)> {
+    let bonds = path_following::followed_bonds(elements, &track.before, &track.states);
+    if bonds.is_empty() {
+        return None;
+    }
+    let mode = Mode::Following {
+        held_m,
+        cmod_step_m: track.last_step_m,
+    };
+    track.forget_direction();
+    let first = path_following::first_opening_step_m(elements, &bonds).max(settings.min_step_m);
+    Some((mode, first))
+}
+
+impl Track {
+    /// Drops the predictor's direction (after a change of control, whose steps have other
+    /// units): the next step starts from the last converged state.
+    fn forget_direction(&mut self) {
+        self.dx.iter_mut().for_each(|d| *d = 0.0);
+        self.dp = 0.0;
+        self.slope = None;
+    }
+}
+
+/// Drives a level through the CMOD steps: prediction, step control, energy, stopping. Where
+/// CMOD control cannot converge after its step cuts, the steps follow the softening bonds'
+/// opening (a local arc length, [`path_following`]) until the CMOD passes the point again.
 pub fn drive(
     level: &mut dyn Level,
     elements: &[Element],
@@ -124,12 +182,16 @@ pub fn drive(
         last_step_m: settings.initial_step_m,
         slope: None,
         states: elements.iter().map(Element::initial_state).collect(),
+        before: elements.iter().map(Element::initial_state).collect(),
     };
     let mut records = vec![Record::default()];
     let mut h = settings.initial_step_m;
     let mut total_iterations = 0;
     let mut peak_n: f64 = 0.0;
     let mut failures = Vec::new();
+    let mut mode = Mode::Cmod;
+    let mut cuts = 0;
+    let mut followed_steps = 0;
     let stop = loop {
         let last = records[records.len() - 1];
         if last.cmod_m >= settings.max_cmod_m * (1.0 - 1e-12) {
@@ -138,10 +200,28 @@ pub fn drive(
         if records.len() > settings.max_steps {
             break StopReason::MaxSteps;
         }
-        let step = h.min(settings.max_cmod_m - last.cmod_m);
+        let (control, step) = match mode {
+            Mode::Cmod => {
+                let step = h.min(settings.max_cmod_m - last.cmod_m);
+                let target_m = last.cmod_m + step;
+                (Control::Cmod { target_m }, step)
+            }
+            Mode::Following { cmod_step_m, .. } => {
+                let bonds = path_following::followed_bonds(elements, &track.before, &track.states);
+                if bonds.is_empty() {
+                    // Nothing softens any more: the rest is CMOD control's again.
+                    mode = Mode::Cmod;
+                    h = cmod_step_m;
+                    track.forget_direction();
+                    continue;
+                }
+                let target_m = level.opening_m(&track.x, &bonds) + h;
+                (Control::Opening { bonds, target_m }, h)
+            }
+        };
         let ratio = step / track.last_step_m;
         let input = LevelInput {
-            target_m: last.cmod_m + step,
+            control,
             z: track
                 .x
                 .iter()
@@ -156,18 +236,37 @@ pub fn drive(
         let out = match level.solve_step(input) {
             Ok(out) => out,
             Err(StepFailure::Error(e)) => return Err(e),
-            Err(StepFailure::NotConverged { residual_n }) => {
+            Err(StepFailure::NotConverged {
+                residual_n,
+                element,
+            }) => {
                 h *= 0.5;
+                cuts += 1;
                 level.set_stale(true);
+                let cutting_long = h < settings.min_step_m || cuts >= CUTS_BEFORE_FOLLOWING;
+                if mode == Mode::Cmod
+                    && cutting_long
+                    && let Some((m, first)) =
+                        start_following(elements, &mut track, settings, last.cmod_m)
+                {
+                    (mode, h, cuts) = (m, first, 0);
+                    continue;
+                }
                 if h < settings.min_step_m {
                     return Err(DemError::NoConvergence {
                         step: records.len(),
-                        cmod_mm: 1e3 * (last.cmod_m + step),
+                        cmod_mm: 1e3 * (last.cmod_m + if mode == Mode::Cmod { step } else { 0.0 }),
                         residual_n,
+                        following: mode != Mode::Cmod,
+                        element,
                     });
                 }
                 continue;
             }
+        };
+        let cmod_m = match mode {
+            Mode::Cmod => last.cmod_m + step,
+            Mode::Following { .. } => out.cmod_m,
         };
         // A sudden drop of force (a brittle burst of bond failures) is retaken in smaller
         // steps, so the curve and the work integral follow it.
@@ -187,7 +286,7 @@ pub fn drive(
             last.load_point_m
         };
         let at = Point {
-            cmod_m: last.cmod_m + step,
+            cmod_m,
             load_point_m,
         };
         let record = commit(elements, &out, &last, at);
@@ -195,13 +294,27 @@ pub fn drive(
         // bonds failing at once with no force left; or, before the peak, a weak material
         // passing its elastic limit within the first step, whose chord then missed 14 % of
         // the work): retake it smaller.
+        // Under CMOD control it may also have jumped at one CMOD from one branch to another (a
+        // snap-back taken as a step): cut it, and follow the path where cuts do not help.
         let damaged = out.load_n < peak_n || record.dissipated_j > last.dissipated_j;
-        let imbalance_grew =
-            damaged && record.energy_balance_error() > last.energy_balance_error() + 2e-3;
-        if imbalance_grew && step > 4.0 * settings.min_step_m {
+        let imbalance_grew = damaged
+            && record.energy_balance_error() > last.energy_balance_error() + MAX_STEP_IMBALANCE;
+        if imbalance_grew {
             h = 0.5 * step;
-            continue;
+            cuts += 1;
+            if mode == Mode::Cmod
+                && cuts >= CUTS_BEFORE_FOLLOWING
+                && let Some((m, first)) =
+                    start_following(elements, &mut track, settings, last.cmod_m)
+            {
+                (mode, h, cuts) = (m, first, 0);
+                continue;
+            }
+            if step > 4.0 * settings.min_step_m {
+                continue;
+            }
         }
+        cuts = 0;
         level.committed(&out);
         collect_failures(
             elements,
@@ -223,7 +336,7 @@ pub fn drive(
         track.x = out.z;
         track.load_n = out.load_n;
         track.last_step_m = step;
-        track.states = out.states;
+        track.before = std::mem::replace(&mut track.states, out.states);
         peak_n = peak_n.max(record.force_n);
         h = next_step(
             settings,
@@ -232,10 +345,27 @@ pub fn drive(
             track.dp.abs(),
             peak_n,
         );
-        if let Some(k) = curvature.filter(|k| *k > 0.0 && settings.max_curve_error > 0.0) {
-            // A parabola of curvature κ lies κh²/8 off its chord over a step h.
-            let curved = (8.0 * settings.max_curve_error * peak_n / k).sqrt();
-            h = h.min(curved.max(0.25 * step)).max(settings.min_step_m);
+        match mode {
+            Mode::Cmod => {
+                if let Some(k) = curvature.filter(|k| *k > 0.0 && settings.max_curve_error > 0.0) {
+                    // A parabola of curvature κ lies κh²/8 off its chord over a step h.
+                    let curved = (8.0 * settings.max_curve_error * peak_n / k).sqrt();
+                    h = h.min(curved.max(0.25 * step)).max(settings.min_step_m);
+                }
+            }
+            Mode::Following {
+                held_m,
+                cmod_step_m,
+            } => {
+                followed_steps += 1;
+                // The slope in opening is not one in CMOD.
+                track.slope = None;
+                if cmod_m > held_m && cmod_m > last.cmod_m {
+                    mode = Mode::Cmod;
+                    h = cmod_step_m;
+                    track.forget_direction();
+                }
+            }
         }
         records.push(record);
         let past_peak = peak_n > settings.stop_force_n && record.force_n < peak_n;
@@ -254,6 +384,7 @@ pub fn drive(
             break StopReason::StopForce;
         }
     };
+    let (_, snap_backs) = path_following::machine_records(&records);
     Ok(Run {
         records,
         iterations: total_iterations,
@@ -265,6 +396,8 @@ pub fn drive(
         states: track.states,
         unknowns: level.unknowns(),
         failures,
+        snap_backs,
+        followed_steps,
     })
 }
 

@@ -2,7 +2,7 @@
 
 use super::iteration::{FactorCache, GaugeVector, StepFailure, StepInput, solve_step};
 use super::system::System;
-use super::{Level, LevelInput, LevelOutput, Problem, load_and_gauge};
+use super::{Control, Level, LevelInput, LevelOutput, Problem, load_and_gauge, opening_gauge};
 use crate::error::DemError;
 
 /// The full system: every particle's DOFs.
@@ -41,8 +41,16 @@ impl Level for FullLevel<'_> {
     }
 
     fn solve_step(&mut self, input: LevelInput<'_>) -> Result<LevelOutput, StepFailure> {
+        let following;
+        let gauge = match &input.control {
+            Control::Cmod { .. } => &self.gauge,
+            Control::Opening { bonds, .. } => {
+                following = opening_gauge(&self.system, bonds).map_err(StepFailure::Error)?;
+                &following
+            }
+        };
         let step = StepInput {
-            target_m: input.target_m,
+            target_m: input.control.target_m(),
             x: input.z,
             load_n: input.load_n,
             committed: input.committed,
@@ -52,11 +60,12 @@ impl Level for FullLevel<'_> {
         let out = solve_step(
             &self.system,
             self.load_unknown,
-            &self.gauge,
+            gauge,
             step,
             &mut self.cache,
         )?;
         Ok(LevelOutput {
+            cmod_m: self.gauge.value(&out.x),
             load_point_m: out.x[self.load_unknown],
             z: out.x,
             load_n: out.load_n,
@@ -80,6 +89,19 @@ impl Level for FullLevel<'_> {
 
     fn easy_iterations(&self) -> usize {
         SECANT_EASY_ITERATIONS
+    }
+
+    fn opening_m(&self, z: &[f64], bonds: &[usize]) -> f64 {
+        let u = self.system.map().expand(z);
+        let at = |p: usize, c: usize| u[crate::DOFS_PER_PARTICLE * p + c];
+        bonds
+            .iter()
+            .filter_map(|&k| self.system.elements.get(k))
+            .map(|e| {
+                let g = e.geometry;
+                g.nx * (at(e.j, 0) - at(e.i, 0)) + g.ny * (at(e.j, 1) - at(e.i, 1))
+            })
+            .sum()
     }
 }
 

@@ -72,9 +72,34 @@ pub enum StepFailure {
     NotConverged {
         /// Largest residual force at the last iterate (N).
         residual_n: f64,
+        /// The element where the residual is largest, when the iteration diverged.
+        element: Option<usize>,
     },
     /// A hard error (singular matrix, non-finite value).
     Error(DemError),
+}
+
+/// Growth of the residual at which an iteration counts as diverged and its step stops at once
+/// (–), over the larger of the step's first residual, the load and the tolerance. Diverging
+/// iterations ran on to residuals of 10³⁹–10⁶³ N, every step cut taking its full iterations.
+/// At 10⁶ the seed-scale DC(T)'s first step, whose iterate passes 5.6·10⁴ N (5·10⁶ times its
+/// tolerance, from a zero start and load) on its way to converging, stopped.
+pub const DIVERGENCE_GROWTH: f64 = 1e8;
+
+/// True when `residual_n` has grown past [`DIVERGENCE_GROWTH`] times the larger of `first_n`,
+/// `load_n` and `tolerance_n`, or is not finite.
+pub(crate) fn diverged(residual_n: f64, first_n: f64, load_n: f64, tolerance_n: f64) -> bool {
+    let scale = first_n.max(load_n.abs()).max(tolerance_n);
+    !residual_n.is_finite() || residual_n > DIVERGENCE_GROWTH * scale
+}
+
+/// Index of the largest |v|.
+pub(crate) fn argmax_abs(v: &[f64]) -> Option<usize> {
+    v.iter()
+        .enumerate()
+        .filter(|(_, x)| x.is_finite())
+        .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
+        .map(|(k, _)| k)
 }
 
 /// The iteration matrix's factor and K⁻¹e, kept across iterations and steps. Damage only
@@ -114,6 +139,7 @@ pub fn solve_step(
     } = input;
     let n = x.len();
     let mut residual_n = f64::INFINITY;
+    let mut first_n = f64::INFINITY;
     let mut aa = Anderson::new(ANDERSON_DEPTH);
     let mut since_factor = 0;
     for it in 0..=max_iterations {
@@ -122,8 +148,15 @@ pub fn solve_step(
         let mut r: Vec<f64> = eval.force.iter().map(|f| -f).collect();
         r[load_unknown] += p;
         residual_n = max_abs(&r);
-        if !residual_n.is_finite() || !p.is_finite() {
-            return Err(StepFailure::NotConverged { residual_n });
+        if it == 0 {
+            first_n = residual_n;
+        }
+        if !p.is_finite() || diverged(residual_n, first_n, p, tolerance_n) {
+            let element = argmax_abs(&r).and_then(|dof| system.element_at_unknown(dof));
+            return Err(StepFailure::NotConverged {
+                residual_n,
+                element,
+            });
         }
         let gap_m = target_m - gauge.value(&x);
         let tolerance_n = super::residual_tolerance_n(tolerance_n, p);
@@ -153,7 +186,10 @@ pub fn solve_step(
         }
         since_factor += 1;
         let Some((factor, b)) = cache.factor.as_ref() else {
-            return Err(StepFailure::NotConverged { residual_n });
+            return Err(StepFailure::NotConverged {
+                residual_n,
+                element: None,
+            });
         };
         let mut cols = [r];
         factor.solve(&mut cols);
@@ -174,5 +210,8 @@ pub fn solve_step(
         p = z.pop().unwrap_or(p);
         x = z;
     }
-    Err(StepFailure::NotConverged { residual_n })
+    Err(StepFailure::NotConverged {
+        residual_n,
+        element: None,
+    })
 }

@@ -2,7 +2,8 @@
 //! are listed in ARCHITECTURE.md).
 //!
 //! Stages, one module each: [`system`] (forces and the iteration matrix), [`iteration`] (one
-//! CMOD step by a bordered secant iteration), [`FullLevel`] (that iteration on every DOF),
+//! step by a bordered secant iteration), [`FullLevel`] (that iteration on every DOF),
+//! [`path_following`] (what a step holds fixed, and the machine's curve of a traced path),
 //! and this driver (adaptive steps, energy, stop) over any [`Level`].
 //!
 //! Energy at every step: the external work W = ∫P dΔ (trapezoidal, P the load on the load
@@ -12,12 +13,14 @@
 mod drive;
 mod full;
 pub mod iteration;
+pub mod path_following;
 pub mod system;
 
 pub use drive::{
     Level, LevelInput, LevelOutput, RELATIVE_TOLERANCE, drive, residual_tolerance_n, run,
 };
 pub use full::FullLevel;
+pub use path_following::{Control, SnapBack};
 
 use crate::DOFS_PER_PARTICLE;
 use crate::constraints::{Component, Constraints, GroupId};
@@ -165,6 +168,10 @@ pub struct Run {
     pub unknowns: usize,
     /// Every bond failure, in the order of the steps.
     pub failures: Vec<Failure>,
+    /// Where the traced path snapped back (the CMOD fell): the jumps of the machine's curve.
+    pub snap_backs: Vec<SnapBack>,
+    /// Steps taken under path following rather than CMOD control.
+    pub followed_steps: usize,
 }
 
 /// A cohesive bond that failed in a step.
@@ -220,6 +227,28 @@ pub(crate) fn gauge_vector(
         ));
     }
     Ok(GaugeVector { g, offset_m })
+}
+
+/// Σ δn over elements `bonds` as a gauge on the unknowns: δn = n·(u_j − u_i).
+pub(crate) fn opening_gauge(system: &System<'_>, bonds: &[usize]) -> Result<GaugeVector, DemError> {
+    let mut terms = Vec::with_capacity(4 * bonds.len());
+    for &k in bonds {
+        let e = system
+            .elements
+            .get(k)
+            .ok_or_else(|| DemError::invalid("control", format!("no element {k} to follow")))?;
+        let (nx, ny) = (e.geometry.nx, e.geometry.ny);
+        for (particle, sign) in [(e.i, -1.0), (e.j, 1.0)] {
+            for (component, c) in [(Component::Ux, nx), (Component::Uy, ny)] {
+                terms.push(GaugeTerm {
+                    particle,
+                    component,
+                    coefficient: sign * c,
+                });
+            }
+        }
+    }
+    gauge_vector(system, &terms)
 }
 
 /// The load group's unknown and the CMOD gauge of a problem on its system.

@@ -136,6 +136,19 @@ impl<'a> System<'a> {
         &self.map
     }
 
+    /// An element at a particle of unknown `unknown` (to name where an iteration diverged).
+    pub fn element_at_unknown(&self, unknown: usize) -> Option<usize> {
+        let dof = self
+            .map
+            .slots()
+            .iter()
+            .position(|s| matches!(s, Slot::Unknown(r, _) if *r == unknown))?;
+        let particle = dof / DOFS_PER_PARTICLE;
+        self.elements
+            .iter()
+            .position(|e| e.i == particle || e.j == particle)
+    }
+
     /// Internal forces at global displacements `u` from committed element `states`.
     pub fn evaluate(&self, u: &[f64], states: &[ElementState]) -> Evaluation {
         let mut f = vec![0.0; u.len()];

@@ -6,9 +6,9 @@ use faer::linalg::solvers::Solve;
 
 use crate::anderson::Anderson;
 use crate::element::{Element, ElementLaw, ElementState};
-use crate::quasi_static::iteration::StepFailure;
+use crate::quasi_static::iteration::{StepFailure, argmax_abs, diverged};
 use crate::quasi_static::system::STIFFNESS_FLOOR;
-use crate::quasi_static::{LevelInput, LevelOutput};
+use crate::quasi_static::{Control, LevelInput, LevelOutput};
 
 use super::operator::{Operator, axpy};
 
@@ -43,6 +43,31 @@ struct Eval {
     blocks: Vec<[[f64; 2]; 2]>,
     states: Vec<ElementState>,
     stored_j: f64,
+}
+
+/// The bordered system's last row: the CMOD condition, or the followed bonds' opening.
+#[derive(Debug, Clone, PartialEq)]
+enum Row {
+    /// P·c0 − γᵀG = CMOD.
+    Cmod,
+    /// Σ δn over these elements (sorted) = target.
+    Opening(Vec<usize>),
+}
+
+impl Row {
+    fn of(control: &Control) -> Self {
+        match control {
+            Control::Cmod { .. } => Self::Cmod,
+            Control::Opening { bonds, .. } => Self::Opening(bonds.clone()),
+        }
+    }
+
+    fn follows(&self, k: usize) -> bool {
+        match self {
+            Self::Cmod => false,
+            Self::Opening(bonds) => bonds.binary_search(&k).is_ok(),
+        }
+    }
 }
 
 /// How the active-set system is linearised.
@@ -126,17 +151,28 @@ impl ActiveSet {
     ) -> Result<LevelOutput, StepFailure> {
         let n = c.size;
         let LevelInput {
-            target_m,
+            control,
             z: mut delta,
             load_n: mut p,
             committed,
             tolerance_n,
             max_iterations,
         } = input;
+        let target_m = control.target_m();
+        let row = Row::of(&control);
+        if let Row::Opening(bonds) = &row
+            && bonds.iter().any(|&k| k >= elements.len())
+        {
+            return Err(StepFailure::Error(crate::error::DemError::invalid(
+                "control",
+                "a followed bond is not an element of the condensed problem",
+            )));
+        }
         let mut aa = Anderson::new(6);
         let mut chord = self.chord.take();
         let mut mode = Linearisation::Tangent;
         let mut residual_n = f64::INFINITY;
+        let mut first_n = f64::INFINITY;
         let mut rising = 0;
         let mut secant_uses = 0;
         for it in 0..=max_iterations {
@@ -144,26 +180,48 @@ impl ActiveSet {
             let g: Vec<f64> = (0..n).map(|i| ev.force[i] - c.d0[i] * delta[i]).collect();
             let active: Vec<usize> = (0..elements.len())
                 .filter(|&k| {
-                    g[2 * k] != 0.0 || g[2 * k + 1] != 0.0 || ev.blocks[k] != [[0.0; 2]; 2]
+                    // A followed bond is iterated: the last row is written on its variable.
+                    g[2 * k] != 0.0
+                        || g[2 * k + 1] != 0.0
+                        || ev.blocks[k] != [[0.0; 2]; 2]
+                        || row.follows(k)
                 })
                 .collect();
             let vars: Vec<usize> = active.iter().flat_map(|&k| [2 * k, 2 * k + 1]).collect();
-            // R1 = δ − Pα + A·G (over the active columns of G), R2 = P·c0 − γᵀG − c*.
+            // R1 = δ − Pα + A·G (over the active columns of G), R2 = P·c0 − γᵀG − c*
+            // (or Σ δn − target over the followed bonds).
             let mut r1: Vec<f64> = (0..n).map(|i| delta[i] - p * c.alpha[i]).collect();
             for &j in &vars {
                 axpy(&mut r1, g[j], c.column(j));
             }
-            let r2 = p * c.c0 - vars.iter().map(|&j| c.gamma[j] * g[j]).sum::<f64>() - target_m;
+            let cmod_m = p * c.c0 - vars.iter().map(|&j| c.gamma[j] * g[j]).sum::<f64>();
+            let (r2, r2_tolerance) = match &row {
+                Row::Cmod => (cmod_m - target_m, None),
+                Row::Opening(bonds) => (
+                    bonds.iter().map(|&k| delta[2 * k]).sum::<f64>() - target_m,
+                    Some(1e-9 * target_m.abs()),
+                ),
+            };
             let previous_n = residual_n;
-            residual_n = (0..n).map(|i| (scale[i] * r1[i]).abs()).fold(0.0, f64::max);
-            if !residual_n.is_finite() || !p.is_finite() {
-                return Err(StepFailure::NotConverged { residual_n });
+            let forces: Vec<f64> = (0..n).map(|i| scale[i] * r1[i]).collect();
+            residual_n = forces.iter().fold(0.0, |m, f| m.max(f.abs()));
+            if it == 0 {
+                first_n = residual_n;
+            }
+            if !p.is_finite() || diverged(residual_n, first_n, p, tolerance_n) {
+                // Open contacts at the diverged iterate are what a retry takes out.
+                self.unconverged = Some((delta, ev.states));
+                return Err(StepFailure::NotConverged {
+                    residual_n,
+                    element: argmax_abs(&forces).map(|i| i / 2),
+                });
             }
             // The CMOD condition is nonlinear here (through G): hold it to what the force
             // tolerance means in CMOD.
             let tolerance_n = crate::quasi_static::residual_tolerance_n(tolerance_n, p);
-            let cmod_tolerance_m = 1e-9 * target_m.abs() + tolerance_n * c.c0.abs();
-            if it > 0 && residual_n <= tolerance_n && r2.abs() <= cmod_tolerance_m {
+            let r2_tolerance =
+                r2_tolerance.unwrap_or(1e-9 * target_m.abs() + tolerance_n * c.c0.abs());
+            if it > 0 && residual_n <= tolerance_n && r2.abs() <= r2_tolerance {
                 let load_point_m =
                     p * c.beta0 - vars.iter().map(|&j| c.alpha[j] * g[j]).sum::<f64>();
                 let dgd: f64 = (0..n).map(|i| delta[i] * (g[i] + c.d0[i] * delta[i])).sum();
@@ -171,6 +229,7 @@ impl ActiveSet {
                 self.chord = chord;
                 return Ok(LevelOutput {
                     z: delta,
+                    cmod_m,
                     load_n: p,
                     states: ev.states,
                     stored_j: ev.stored_j + bulk_j,
@@ -205,25 +264,32 @@ impl ActiveSet {
             let keep_tangent = mode == Linearisation::Tangent
                 && smooth
                 && contracting
-                && chord.as_ref().is_some_and(|c| c.active == active);
+                && chord
+                    .as_ref()
+                    .is_some_and(|c| c.active == active && c.row == row);
             // A secant system is kept for some iterations, as the full level keeps its factor,
             // while it covers every active element: Anderson then accelerates one fixed map
             // rather than one that changes at each iteration. (Alone it did not make the
             // DC(T)'s first step at R = 0.7 mm converge; the retry in `ReducedLevel` did.)
             let keep_secant = mode == Linearisation::Secant
                 && secant_uses < SECANT_ITERATIONS_PER_FACTOR
-                && chord.as_ref().is_some_and(|c| covers(&c.active, &active));
+                && chord
+                    .as_ref()
+                    .is_some_and(|c| c.row == row && covers(&c.active, &active));
             if keep_secant {
                 secant_uses += 1;
             } else if !keep_tangent {
-                chord = Some(self.factor_active(c, &active, &ev.blocks)?);
+                chord = Some(self.factor_active(c, (&active, &row), &ev.blocks)?);
                 if mode == Linearisation::Secant {
                     secant_uses = 1;
                     aa.clear();
                 }
             }
             let Some(ch) = chord.as_ref() else {
-                return Err(StepFailure::NotConverged { residual_n });
+                return Err(StepFailure::NotConverged {
+                    residual_n,
+                    element: None,
+                });
             };
             let active = &ch.active;
             let vars: Vec<usize> = active.iter().flat_map(|&k| [2 * k, 2 * k + 1]).collect();
@@ -268,7 +334,10 @@ impl ActiveSet {
                 delta = next;
             }
         }
-        Err(StepFailure::NotConverged { residual_n })
+        Err(StepFailure::NotConverged {
+            residual_n,
+            element: None,
+        })
     }
 }
 
@@ -276,6 +345,7 @@ impl ActiveSet {
 #[derive(Debug)]
 pub(crate) struct Chord {
     active: Vec<usize>,
+    row: Row,
     /// The 2×2 blocks it was built with, by position in `active`.
     blocks: Vec<[[f64; 2]; 2]>,
     lu: faer::linalg::solvers::PartialPivLu<f64>,
@@ -293,6 +363,7 @@ impl Chord {
         if !dp.is_finite() || ds.iter().any(|v| !v.is_finite()) {
             return Err(StepFailure::NotConverged {
                 residual_n: f64::INFINITY,
+                element: None,
             });
         }
         Ok((ds, dp))
@@ -301,11 +372,12 @@ impl Chord {
 
 impl ActiveSet {
     /// Factors the bordered active-set system for (Δδ_S, ΔP), H_S block-diagonal:
-    /// (I + A_SS·H_S)Δδ_S − α_S ΔP = −R1_S,  −γ_Sᵀ·H_S·Δδ_S + c0 ΔP = −R2.
+    /// (I + A_SS·H_S)Δδ_S − α_S ΔP = −R1_S,  −γ_Sᵀ·H_S·Δδ_S + c0 ΔP = −R2 (or, following
+    /// bonds, Σ Δδn over them = −R2).
     fn factor_active(
         &mut self,
         c: &Operator,
-        active: &[usize],
+        (active, row): (&[usize], &Row),
         blocks: &[[[f64; 2]; 2]],
     ) -> Result<Chord, StepFailure> {
         let s = 2 * active.len();
@@ -328,20 +400,26 @@ impl ActiveSet {
             m[(r, s)] = -c.alpha[i];
         }
         for (q, &k) in active.iter().enumerate() {
+            if *row != Row::Cmod {
+                m[(s, 2 * q)] = if row.follows(k) { 1.0 } else { 0.0 };
+                continue;
+            }
             let b = blocks[k];
             let (g0, g1) = (c.gamma[2 * k], c.gamma[2 * k + 1]);
             m[(s, 2 * q)] = -(g0 * b[0][0] + g1 * b[1][0]);
             m[(s, 2 * q + 1)] = -(g0 * b[0][1] + g1 * b[1][1]);
         }
-        m[(s, s)] = c.c0;
+        m[(s, s)] = if *row == Row::Cmod { c.c0 } else { 0.0 };
         if m.col_iter().any(|col| col.iter().any(|v| !v.is_finite())) {
             return Err(StepFailure::NotConverged {
                 residual_n: f64::INFINITY,
+                element: None,
             });
         }
         self.factorisations += 1;
         Ok(Chord {
             active: active.to_vec(),
+            row: row.clone(),
             blocks: active.iter().map(|&k| blocks[k]).collect(),
             lu: m.partial_piv_lu(),
         })

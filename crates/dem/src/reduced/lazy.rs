@@ -23,7 +23,7 @@ use std::time::Instant;
 use crate::element::{Element, ElementLaw, ElementState};
 use crate::error::DemError;
 use crate::quasi_static::iteration::StepFailure;
-use crate::quasi_static::{Level, LevelInput, LevelOutput};
+use crate::quasi_static::{Control, Level, LevelInput, LevelOutput};
 
 use super::condense::{Nominal, sparse_dot};
 use super::iteration::ActiveSet;
@@ -289,6 +289,14 @@ impl Level for LazyLevel<'_> {
 
     fn solve_step(&mut self, input: LevelInput<'_>) -> Result<LevelOutput, StepFailure> {
         let mut iterations = 0;
+        if let Control::Opening { bonds, .. } = &input.control {
+            let outside: Vec<usize> = bonds
+                .iter()
+                .copied()
+                .filter(|&k| self.position.get(k) == Some(&OUTSIDE))
+                .collect();
+            self.activate(&outside)?;
+        }
         loop {
             let committed: Vec<ElementState> =
                 self.set.iter().map(|&k| input.committed[k]).collect();
@@ -297,8 +305,24 @@ impl Level for LazyLevel<'_> {
                 .iter()
                 .flat_map(|&k| [input.z[2 * k], input.z[2 * k + 1]])
                 .collect();
+            let control = match &input.control {
+                Control::Cmod { target_m } => Control::Cmod {
+                    target_m: *target_m,
+                },
+                Control::Opening { bonds, target_m } => {
+                    let mut sub: Vec<usize> = bonds
+                        .iter()
+                        .filter_map(|&k| self.position.get(k).copied())
+                        .collect();
+                    sub.sort_unstable();
+                    Control::Opening {
+                        bonds: sub,
+                        target_m: *target_m,
+                    }
+                }
+            };
             let sub_input = LevelInput {
-                target_m: input.target_m,
+                control,
                 z,
                 load_n: input.load_n,
                 committed: &committed,
@@ -307,7 +331,18 @@ impl Level for LazyLevel<'_> {
             };
             let out = self
                 .iteration
-                .iterate(&self.sub, &self.op, &self.d0, sub_input)?;
+                .iterate(&self.sub, &self.op, &self.d0, sub_input)
+                .map_err(|e| match e {
+                    // Name the element by its index in the whole problem.
+                    StepFailure::NotConverged {
+                        residual_n,
+                        element,
+                    } => StepFailure::NotConverged {
+                        residual_n,
+                        element: element.and_then(|q| self.set.get(q).copied()),
+                    },
+                    other => other,
+                })?;
             iterations += out.iterations;
             let u = self.nominal.displacement(
                 (self.elements, &self.set),
@@ -324,6 +359,7 @@ impl Level for LazyLevel<'_> {
             self.pending = (scan.worst_outside, u);
             return Ok(LevelOutput {
                 z: scan.z,
+                cmod_m: out.cmod_m,
                 load_n: out.load_n,
                 states: scan.states,
                 stored_j: out.stored_j,
@@ -364,5 +400,9 @@ impl Level for LazyLevel<'_> {
 
     fn displacement(&self, _z: &[f64], _load_n: f64) -> Option<Vec<f64>> {
         Some(self.nominal.map.expand(&self.last_u))
+    }
+
+    fn opening_m(&self, z: &[f64], bonds: &[usize]) -> f64 {
+        bonds.iter().filter_map(|&k| z.get(2 * k)).sum()
     }
 }

@@ -124,18 +124,27 @@ impl Level for ReducedLevel<'_> {
         None
     }
 
+    fn opening_m(&self, z: &[f64], bonds: &[usize]) -> f64 {
+        bonds.iter().filter_map(|&k| z.get(2 * k)).sum()
+    }
+
     fn solve_step(&mut self, input: LevelInput<'_>) -> Result<LevelOutput, StepFailure> {
         // The residual in force with the condensed springs (a released bond's too).
         let scale = &self.condensed.operator.d0;
         let retry = LevelInput {
             z: input.z.clone(),
+            control: input.control.clone(),
             ..input
         };
         let failure = match self
             .iteration
             .iterate(self.elements, &self.operator, scale, input)
         {
-            Err(StepFailure::NotConverged { residual_n }) => residual_n,
+            // Diverged or not, an iteration that pin contacts left open retries (below).
+            Err(StepFailure::NotConverged {
+                residual_n,
+                element,
+            }) => (residual_n, element),
             done => return done,
         };
         // Contacts left open by the failed iteration are taken out of the operator and the
@@ -158,7 +167,8 @@ impl Level for ReducedLevel<'_> {
         };
         if newly.is_empty() {
             return Err(StepFailure::NotConverged {
-                residual_n: failure,
+                residual_n: failure.0,
+                element: failure.1,
             });
         }
         self.iteration.chord = None;

@@ -1,0 +1,234 @@
+//! Path following through snap-backs: what a step holds fixed, the bonds a local arc length
+//! follows, and the curve a CMOD-controlled machine records from the traced path.
+//!
+//! CMOD control stops where equilibrium needs the CMOD to fall (a brittle bond or inclusion
+//! snapping back). The local arc length of May & Duan (1997) follows such a path by holding
+//! the opening of the bonds that soften, which keeps growing through the snap-back, instead:
+//! Σ δn over the softening bonds = target, a constraint as linear as the CMOD's. A machine
+//! under CMOD control cannot follow the traced path where its CMOD falls: it jumps, at the
+//! CMOD where the path turned back, to the force of the path's next point at that CMOD.
+
+use super::Record;
+use crate::element::{Element, ElementLaw, ElementState};
+
+/// What a step holds fixed.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Control {
+    /// CMOD control: the CMOD reaches `target_m`.
+    Cmod {
+        /// Target CMOD (m).
+        target_m: f64,
+    },
+    /// Local arc length: the sum of the normal openings of `bonds` (element indices) reaches
+    /// `target_m`.
+    Opening {
+        /// Controlled elements (cohesive bonds), in increasing order.
+        bonds: Vec<usize>,
+        /// Target sum of normal openings (m).
+        target_m: f64,
+    },
+}
+
+impl Control {
+    /// The target (m): CMOD, or the sum of openings.
+    pub fn target_m(&self) -> f64 {
+        match self {
+            Self::Cmod { target_m } | Self::Opening { target_m, .. } => *target_m,
+        }
+    }
+}
+
+/// The bonds to follow at committed `states`: the cohesive bonds past their elastic limit and
+/// not yet failed whose damage grew in the last step (`before` the states it started from),
+/// the crack's process zone; every softening bond if none grew. Softening bonds elsewhere (at
+/// the pins, or unloading behind a branch) would let the summed opening fall with the crack
+/// still growing, as a case-2 DC(T) at R = 1 mm showed.
+pub fn followed_bonds(
+    elements: &[Element],
+    before: &[ElementState],
+    states: &[ElementState],
+) -> Vec<usize> {
+    let softening = |k: usize| match (elements[k].law, &states[k]) {
+        (ElementLaw::Cohesive(b), ElementState::Cohesive(st)) => {
+            (st.damage.max_opening_m > b.law.elastic_limit_m() && !b.is_failed(st))
+                .then_some(st.damage.max_opening_m)
+        }
+        _ => None,
+    };
+    let grew = |k: usize, now: f64| match before.get(k) {
+        Some(ElementState::Cohesive(b)) => now > b.damage.max_opening_m,
+        _ => true,
+    };
+    let all: Vec<(usize, f64)> = (0..elements.len().min(states.len()))
+        .filter_map(|k| softening(k).map(|m| (k, m)))
+        .collect();
+    let growing: Vec<usize> = all
+        .iter()
+        .filter(|&&(k, m)| grew(k, m))
+        .map(|&(k, _)| k)
+        .collect();
+    if growing.is_empty() {
+        all.into_iter().map(|(k, _)| k).collect()
+    } else {
+        growing
+    }
+}
+
+/// Share of the controlled bonds' softening range (failure opening less elastic limit) that
+/// the first path-following step opens them by (–).
+const FIRST_OPENING_SHARE: f64 = 0.05;
+
+/// The first step of the summed opening over `bonds` (m).
+pub fn first_opening_step_m(elements: &[Element], bonds: &[usize]) -> f64 {
+    bonds
+        .iter()
+        .filter_map(|&k| match elements.get(k).map(|e| e.law) {
+            Some(ElementLaw::Cohesive(b)) => {
+                Some(b.law.failure_opening_m() - b.law.elastic_limit_m())
+            }
+            _ => None,
+        })
+        .sum::<f64>()
+        * FIRST_OPENING_SHARE
+}
+
+/// A jump of the machine's curve where the traced path snapped back.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SnapBack {
+    /// Step (of the traced path) where the CMOD turned back.
+    pub step: usize,
+    /// CMOD held through the jump (m).
+    pub cmod_m: f64,
+    /// Force before the jump (N).
+    pub force_before_n: f64,
+    /// Force after the jump, where the traced path passes this CMOD again (N); the last
+    /// point's force if it never does.
+    pub force_after_n: f64,
+    /// Energy the bonds dissipate across the jump on the traced path, damage and friction (J).
+    pub released_j: f64,
+}
+
+/// The records a CMOD-controlled machine would record along the traced path `records`, CMOD
+/// never falling (each jump adds the point after it, interpolated on the path), and the jumps.
+pub fn machine_records(records: &[Record]) -> (Vec<Record>, Vec<SnapBack>) {
+    let Some(&first) = records.first() else {
+        return (Vec::new(), Vec::new());
+    };
+    let mut machine = vec![first];
+    let mut jumps = Vec::new();
+    let mut i = 1;
+    while i < records.len() {
+        let before = machine[machine.len() - 1];
+        if records[i].cmod_m >= before.cmod_m {
+            machine.push(records[i]);
+            i += 1;
+            continue;
+        }
+        // The path turned back at step i − 1: the machine holds that CMOD until the path
+        // passes it again, between records j − 1 and j.
+        let held_m = before.cmod_m;
+        let next = records[i..].iter().position(|r| r.cmod_m > held_m);
+        let (after, resume) = match next {
+            Some(p) => {
+                let j = i + p;
+                (at_cmod(records[j - 1], records[j], held_m), j)
+            }
+            None => {
+                let end = records[records.len() - 1];
+                (
+                    Record {
+                        cmod_m: held_m,
+                        ..end
+                    },
+                    records.len(),
+                )
+            }
+        };
+        jumps.push(SnapBack {
+            step: i - 1,
+            cmod_m: held_m,
+            force_before_n: before.force_n,
+            force_after_n: after.force_n,
+            released_j: after.dissipated_j + after.friction_j
+                - before.dissipated_j
+                - before.friction_j,
+        });
+        machine.push(after);
+        i = resume;
+    }
+    (machine, jumps)
+}
+
+/// The point of segment a–b at CMOD `cmod_m` (between theirs), every quantity linear.
+fn at_cmod(a: Record, b: Record, cmod_m: f64) -> Record {
+    let t = if b.cmod_m > a.cmod_m {
+        ((cmod_m - a.cmod_m) / (b.cmod_m - a.cmod_m)).clamp(0.0, 1.0)
+    } else {
+        1.0
+    };
+    let lerp = |x: f64, y: f64| x + t * (y - x);
+    Record {
+        cmod_m,
+        force_n: lerp(a.force_n, b.force_n),
+        load_point_m: lerp(a.load_point_m, b.load_point_m),
+        external_work_j: lerp(a.external_work_j, b.external_work_j),
+        stored_j: lerp(a.stored_j, b.stored_j),
+        dissipated_j: lerp(a.dissipated_j, b.dissipated_j),
+        friction_j: lerp(a.friction_j, b.friction_j),
+        failed_bonds: b.failed_bonds,
+        iterations: b.iterations,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rec(cmod_m: f64, force_n: f64, dissipated_j: f64) -> Record {
+        Record {
+            cmod_m,
+            force_n,
+            dissipated_j,
+            ..Record::default()
+        }
+    }
+
+    #[test]
+    fn a_path_whose_cmod_never_falls_is_the_machines_curve() {
+        let path = [rec(0.0, 0.0, 0.0), rec(1.0, 5.0, 0.0), rec(2.0, 3.0, 1.0)];
+        let (machine, jumps) = machine_records(&path);
+        assert_eq!(machine, path.to_vec());
+        assert!(jumps.is_empty());
+    }
+
+    #[test]
+    fn a_snap_back_is_a_jump_at_the_cmod_where_the_path_turned() {
+        // Up to CMOD 2 at 10 N, back to 1.5, then on past 2: the path passes CMOD 2 again
+        // halfway between (1.5, 4 N) and (2.5, 2 N), at 3 N.
+        let path = [
+            rec(0.0, 0.0, 0.0),
+            rec(2.0, 10.0, 1.0),
+            rec(1.5, 4.0, 2.0),
+            rec(2.5, 2.0, 4.0),
+            rec(3.0, 1.0, 5.0),
+        ];
+        let (machine, jumps) = machine_records(&path);
+        let cmods: Vec<f64> = machine.iter().map(|r| r.cmod_m).collect();
+        assert_eq!(cmods, vec![0.0, 2.0, 2.0, 2.5, 3.0]);
+        assert_eq!(jumps.len(), 1);
+        let j = jumps[0];
+        assert_eq!((j.step, j.cmod_m), (1, 2.0));
+        assert_eq!((j.force_before_n, j.force_after_n), (10.0, 3.0));
+        assert!((j.released_j - 2.0).abs() < 1e-12, "{}", j.released_j);
+    }
+
+    #[test]
+    fn a_path_that_never_regains_its_cmod_ends_in_a_jump_to_its_last_force() {
+        let path = [rec(0.0, 0.0, 0.0), rec(2.0, 10.0, 1.0), rec(1.0, 0.5, 3.0)];
+        let (machine, jumps) = machine_records(&path);
+        assert_eq!(machine.len(), 3);
+        assert_eq!(machine[2].cmod_m, 2.0);
+        assert_eq!(jumps[0].force_after_n, 0.5);
+        assert_eq!(jumps[0].released_j, 2.0);
+    }
+}
