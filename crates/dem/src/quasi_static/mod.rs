@@ -95,8 +95,17 @@ impl Settings {
         require_positive("tolerance", self.tolerance_n)?;
         require_positive("max_force_change", self.max_force_change)?;
         crate::error::require_non_negative("max_curve_error", self.max_curve_error)?;
-        if self.max_iterations == 0 || self.max_steps == 0 {
+        if self.max_iterations == 0 {
             return Err(DemError::invalid("max_iterations", "must be at least 1"));
+        }
+        if self.max_steps == 0 {
+            return Err(DemError::invalid("max_steps", "must be at least 1"));
+        }
+        if self.min_step_m > self.max_step_m {
+            return Err(DemError::invalid(
+                "min_step",
+                format!("must not exceed max_step ({} m)", self.max_step_m),
+            ));
         }
         Ok(())
     }

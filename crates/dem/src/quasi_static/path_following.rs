@@ -39,40 +39,46 @@ impl Control {
 }
 
 /// The bonds to follow at committed `states`: the cohesive bonds past their elastic limit and
-/// not yet failed whose damage grew in the last step (`before` the states it started from),
-/// the crack's process zone; every softening bond if none grew. Softening bonds elsewhere (at
-/// the pins, or unloading behind a branch) would let the summed opening fall with the crack
-/// still growing, as a case-2 DC(T) at R = 1 mm showed.
+/// not yet failed whose damage grew fastest in the last step (`before` the states it started
+/// from), measured over each one's softening range: those within [`FOLLOWED_SHARE`] of the
+/// fastest, the crack's process zone. Every softening bond if none grew. Following every
+/// softening bond let the summed opening fall with the crack still growing (at the pins, or
+/// unloading behind a branch, or weak inclusions breaking elsewhere).
 pub fn followed_bonds(
     elements: &[Element],
     before: &[ElementState],
     states: &[ElementState],
 ) -> Vec<usize> {
-    let softening = |k: usize| match (elements[k].law, &states[k]) {
+    let rate = |k: usize| match (elements[k].law, &states[k]) {
         (ElementLaw::Cohesive(b), ElementState::Cohesive(st)) => {
-            (st.damage.max_opening_m > b.law.elastic_limit_m() && !b.is_failed(st))
-                .then_some(st.damage.max_opening_m)
+            let (d0, df) = (b.law.elastic_limit_m(), b.law.failure_opening_m());
+            let now = st.damage.max_opening_m;
+            if now <= d0 || b.is_failed(st) {
+                return None;
+            }
+            let was = match before.get(k) {
+                Some(ElementState::Cohesive(p)) => p.damage.max_opening_m.max(d0),
+                _ => d0,
+            };
+            Some((now - was) / (df - d0))
         }
         _ => None,
     };
-    let grew = |k: usize, now: f64| match before.get(k) {
-        Some(ElementState::Cohesive(b)) => now > b.damage.max_opening_m,
-        _ => true,
-    };
     let all: Vec<(usize, f64)> = (0..elements.len().min(states.len()))
-        .filter_map(|k| softening(k).map(|m| (k, m)))
+        .filter_map(|k| rate(k).map(|r| (k, r)))
         .collect();
-    let growing: Vec<usize> = all
-        .iter()
-        .filter(|&&(k, m)| grew(k, m))
-        .map(|&(k, _)| k)
-        .collect();
-    if growing.is_empty() {
-        all.into_iter().map(|(k, _)| k).collect()
-    } else {
-        growing
+    let fastest = all.iter().fold(0.0, |m: f64, &(_, r)| m.max(r));
+    if fastest <= 0.0 {
+        return all.into_iter().map(|(k, _)| k).collect();
     }
+    all.into_iter()
+        .filter(|&(_, r)| r >= FOLLOWED_SHARE * fastest)
+        .map(|(k, _)| k)
+        .collect()
 }
+
+/// Share of the fastest damage growth a bond must reach to be followed (–).
+pub const FOLLOWED_SHARE: f64 = 0.5;
 
 /// Share of the controlled bonds' softening range (failure opening less elastic limit) that
 /// the first path-following step opens them by (–).

@@ -6,6 +6,7 @@
 //! - [`generate`]: random polygonal aggregates placed by a gradation, and air voids;
 //! - [`image`]: phases read from a picture of a specimen face;
 
+pub mod conditioning;
 pub mod generate;
 pub mod image;
 

@@ -7,6 +7,7 @@ use fracfit_dem::error::require_positive;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
+mod limits;
 mod overrides;
 
 pub use crate::dct::DctGeometry;
@@ -374,6 +375,7 @@ impl Scene {
                 format!("must be a fraction ≥ 0, got {}", s.max_curve_error),
             ));
         }
+        limits::check_steps(s, self.loading.max_cmod_mm)?;
         positive("solver.band_mm", s.band_mm)?;
         positive("solver.growth_threshold", s.growth_threshold)?;
         s.lazy().validate()?;
@@ -385,6 +387,11 @@ impl Scene {
         }
         if let Some(m) = &self.microstructure {
             m.validate(self.plane)?;
+            let extent_mm = match &self.specimen {
+                SpecimenSpec::Dct(g) => g.diameter_mm,
+                SpecimenSpec::Seb(g) => g.length_mm,
+            };
+            m.check_conditioning(extent_mm, self.packing.radius_mm)?;
         }
         let x = &self.explicit;
         positive("explicit.safety", x.safety)?;
@@ -399,10 +406,11 @@ impl Scene {
             ));
         }
         match &self.specimen {
-            SpecimenSpec::Dct(g) => crate::dct::validate(g, self.packing.radius_mm),
+            SpecimenSpec::Dct(g) => crate::dct::validate(g, self.packing.radius_mm)?,
             SpecimenSpec::Seb(g) => {
-                crate::seb::validate(g, self.packing.radius_mm, self.material.friction)
+                crate::seb::validate(g, self.packing.radius_mm, self.material.friction)?;
             }
         }
+        limits::check_particle_count(self)
     }
 }
