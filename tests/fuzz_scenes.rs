@@ -65,18 +65,37 @@ fn case((examples, friction): Examples) -> impl Strategy<Value = Case> {
         })
 }
 
-/// A run of a random case: balanced, or a typed error.
+/// Wall time a random case may take (s): the slowest of a draw takes a few seconds here.
+const CASE_TIME_CAP_S: u64 = 60;
+
+/// A run of a random case: balanced, or a typed error, within [`CASE_TIME_CAP_S`].
 fn check(c: &Case) -> Result<(), TestCaseError> {
     let parsed = Scene::parse(&example(c.example), &c.set).and_then(|s| s.validate().map(|_| s));
     let Ok(scene) = parsed else {
         // A refused scene is a typed error naming its field: an allowed end.
         return Ok(());
     };
-    match simulate(&scene, &mut |_| {}) {
+    let (tx, rx) = std::sync::mpsc::channel();
+    // A run past its cap is left behind: the case fails either way.
+    std::thread::spawn(move || {
+        let _ = tx.send(simulate(&scene, &mut |_| {}));
+    });
+    let cap = std::time::Duration::from_secs(CASE_TIME_CAP_S);
+    let Ok(result) = rx.recv_timeout(cap) else {
+        return Err(TestCaseError::fail(format!(
+            "still running after {CASE_TIME_CAP_S} s: {c:?}"
+        )));
+    };
+    match result {
         Ok(sim) => {
             let s = &sim.summary;
             prop_assert!(
-                s.curve.iter().flatten().all(|v| v.is_finite()),
+                s.curve
+                    .iter()
+                    .chain(&s.traced_curve)
+                    .chain(&s.curve_load_point)
+                    .flatten()
+                    .all(|v| v.is_finite()),
                 "NaN in {c:?}"
             );
             prop_assert!(s.peak_force_n.is_finite() && s.peak_force_n > 0.0, "{c:?}");
@@ -110,6 +129,27 @@ proptest! {
 
     #[test]
     fn random_scenes_end_with_a_balanced_curve_or_a_typed_error(c in case(BOTH)) {
+        check(&c)?;
+    }
+}
+
+/// The nightly-style draw: 512 other scenes (`cargo test --release -p fracfit-tests --test
+/// fuzz_scenes -- --ignored`, about 3 minutes here).
+fn nightly_config() -> ProptestConfig {
+    ProptestConfig {
+        cases: 512,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(20_261_221),
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    }
+}
+
+proptest! {
+    #![proptest_config(nightly_config())]
+
+    #[test]
+    #[ignore = "nightly: 512 scenes, run with --ignored"]
+    fn many_random_scenes_end_with_a_balanced_curve_or_a_typed_error(c in case(BOTH)) {
         check(&c)?;
     }
 }
