@@ -189,6 +189,56 @@ fn at_cmod(a: Record, b: Record, cmod_m: f64) -> Record {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::bond_law::{CohesiveLaw, CohesiveParameters, Softening};
+    use crate::cohesive::{CohesiveBond, CohesiveState};
+    use crate::model::Particles;
+
+    /// Three bonds along a row: k = 10⁸ N/m, S = 100 N (δ₀ = 1 µm), W = 10⁻³ J (δc = 20 µm).
+    fn row() -> Vec<Element> {
+        let mut particles = Particles::default();
+        for k in 0..4 {
+            particles.push(2e-3 * f64::from(k), 0.0, 1e-3);
+        }
+        let law = CohesiveLaw::new(CohesiveParameters {
+            stiffness_n_per_m: 1e8,
+            strength_n: 100.0,
+            work_to_failure_j: 1e-3,
+            softening: Softening::Linear,
+        })
+        .expect("law");
+        let bond = ElementLaw::Cohesive(CohesiveBond {
+            law,
+            ks_n_per_m: 4e7,
+            friction: 0.5,
+        });
+        (0..3)
+            .map(|k| Element::between(&particles, k, k + 1, bond).expect("element"))
+            .collect()
+    }
+
+    fn at(max_opening_m: f64) -> ElementState {
+        let mut s = CohesiveState::default();
+        s.damage.max_opening_m = max_opening_m;
+        ElementState::Cohesive(s)
+    }
+
+    #[test]
+    fn the_followed_bonds_are_those_whose_damage_grew_fastest() {
+        let e = row();
+        // Bond 0 grew by 4 µm, bond 1 by 1 µm (under half as fast), bond 2 failed.
+        let before = [at(2e-6), at(3e-6), at(15e-6)];
+        let now = [at(6e-6), at(4e-6), at(25e-6)];
+        assert_eq!(followed_bonds(&e, &before, &now), vec![0]);
+        let now = [at(6e-6), at(5e-6), at(25e-6)];
+        assert_eq!(followed_bonds(&e, &before, &now), vec![0, 1]);
+        // None grew: every softening bond, the failed one left out.
+        assert_eq!(followed_bonds(&e, &now, &now), vec![0, 1]);
+        // Elastic everywhere: nothing to follow.
+        let elastic = [at(0.5e-6), at(0.0), at(0.9e-6)];
+        assert!(followed_bonds(&e, &elastic, &elastic).is_empty());
+        // The first step opens them by a twentieth of their softening ranges (19 µm each).
+        assert!((first_opening_step_m(&e, &[0, 1]) - 0.05 * 38e-6).abs() < 1e-15);
+    }
 
     fn rec(cmod_m: f64, force_n: f64, dissipated_j: f64) -> Record {
         Record {
