@@ -1,23 +1,13 @@
 //! The `fracfit` binary, run as a user would.
 
-use std::process::Command;
-
-fn fracfit(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_fracfit"))
-        .args(args)
-        .output()
-        .expect("run fracfit")
+mod support {
+    pub mod run;
 }
+use support::run::{example, fracfit, fracfit_json};
 
 #[test]
 fn validate_json_has_the_documented_keys_and_rows() {
-    let out = fracfit(&["validate", "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let (v, _) = fracfit_json(&["validate", "--json"]);
     let axial = v["axial"].as_array().expect("axial array");
     let cantilever = v["cantilever"].as_array().expect("cantilever array");
     let table5 = v["table5"].as_array().expect("table5 array");
@@ -98,10 +88,6 @@ fn unknown_subcommand_is_a_clear_error() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("frobnicate"));
 }
 
-fn example(name: &str) -> String {
-    format!("{}/../../examples/{name}", env!("CARGO_MANIFEST_DIR"))
-}
-
 #[test]
 fn simulate_json_has_the_documented_keys_and_writes_the_curve() {
     let csv = std::env::temp_dir().join(format!("fracfit-curve-{}.csv", std::process::id()));
@@ -109,7 +95,7 @@ fn simulate_json_has_the_documented_keys_and_writes_the_curve() {
     let plot = std::env::temp_dir().join(format!("fracfit-curve-{}.svg", std::process::id()));
     let svg_arg = plot.to_string_lossy().to_string();
     let scene = example("dct_homogeneous.json");
-    let out = fracfit(&[
+    let (v, stderr) = fracfit_json(&[
         "simulate",
         &scene,
         "--set",
@@ -120,12 +106,6 @@ fn simulate_json_has_the_documented_keys_and_writes_the_curve() {
         "--plot",
         &svg_arg,
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
     for key in [
         "specimen",
         "solver",
@@ -158,7 +138,6 @@ fn simulate_json_has_the_documented_keys_and_writes_the_curve() {
     let mut lines = text.lines();
     assert_eq!(lines.next(), Some("cmod_mm,force_n"));
     assert_eq!(lines.count(), curve.len());
-    let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
         stderr.contains("simulate:") && stderr.contains('%'),
         "progress on stderr: {stderr}"
@@ -188,13 +167,7 @@ fn simulate_a_snap_back_reports_the_jumps_and_plots_the_traced_path() {
     ];
     let mut args = vec!["simulate", scene.as_str(), "--json", "--plot", &svg_arg];
     args.extend(set);
-    let out = fracfit(&args);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let (v, _) = fracfit_json(&args);
     let jumps = v["snap_backs"].as_array().expect("snap_backs");
     assert!(!jumps.is_empty(), "no snap-back");
     for key in [
@@ -299,7 +272,7 @@ fn explicit_json(max_cmod_mm: &str, record_every_mm: &str) -> serde_json::Value 
     let scene = example("dct_homogeneous.json");
     let cmod = format!("loading.max_cmod_mm={max_cmod_mm}");
     let record = format!("explicit.record_every_mm={record_every_mm}");
-    let out = fracfit(&[
+    fracfit_json(&[
         "simulate",
         &scene,
         "--solver",
@@ -312,13 +285,8 @@ fn explicit_json(max_cmod_mm: &str, record_every_mm: &str) -> serde_json::Value 
         &record,
         "--json",
         "--quiet",
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("JSON")
+    ])
+    .0
 }
 
 #[test]
@@ -373,13 +341,7 @@ fn simulate_bad_scene_names_the_field() {
 
 #[test]
 fn bench_quick_json_has_the_documented_keys_and_a_small_reduced_error() {
-    let out = fracfit(&["bench", "--quick", "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let rows: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let (rows, _) = fracfit_json(&["bench", "--quick", "--json"]);
     let rows = rows.as_array().expect("rows");
     assert_eq!(rows.len(), 3);
     for key in [
@@ -417,7 +379,7 @@ fn calibrate_json_has_the_documented_keys_and_the_plot_overlays_two_curves() {
         example("dct_homogeneous.json"),
         example("dct_synthetic_lab.tsv"),
     );
-    let out = fracfit(&[
+    let (v, _) = fracfit_json(&[
         "calibrate",
         "--scene",
         &scene,
@@ -430,12 +392,6 @@ fn calibrate_json_has_the_documented_keys_and_the_plot_overlays_two_curves() {
         "--plot",
         &svg_arg,
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
     for key in [
         "parameters",
         "correlation",
@@ -559,13 +515,7 @@ fn calibrate_with_several_data_files_fits_replicates_and_plots_every_curve() {
     }
     let svg_arg = plot.display().to_string();
     args.extend(["--json", "--quiet", "--plot", &svg_arg]);
-    let out = fracfit(&args);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let (v, _) = fracfit_json(&args);
     let curves = v["replicates"]["curves"].as_array().expect("replicates");
     assert_eq!(curves.len(), 3);
     for (c, f) in curves.iter().zip(&files) {

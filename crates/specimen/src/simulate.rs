@@ -307,8 +307,13 @@ pub fn simulate_cached(
     let ligament_area_m2 = model.crack.ligament_m() * model.thickness_m;
     let peak = crate::peak::peak(&records);
     let last = records.last().copied().unwrap_or_default();
-    // The machine's curve: what a lab under CMOD control records (jumps at snap-backs).
-    let (machine, _) = quasi_static::path_following::machine_records(&records);
+    // The machine's curve: what a lab under CMOD control records (jumps at snap-backs); the
+    // traced path itself where the run found none.
+    let machine = if run.snap_backs.is_empty() {
+        records.clone()
+    } else {
+        quasi_static::path_following::machine_records(&records).0
+    };
     let astm = area(machine.iter().map(|r| (r.cmod_m, r.force_n))) / ligament_area_m2;
     let summary = Summary {
         specimen: scene.specimen.name().into(),

@@ -203,8 +203,8 @@ impl ActiveSet {
                 ),
             };
             let previous_n = residual_n;
-            let forces: Vec<f64> = (0..n).map(|i| scale[i] * r1[i]).collect();
-            residual_n = forces.iter().fold(0.0, |m, f| m.max(f.abs()));
+            let force = |i: usize| scale[i] * r1[i];
+            residual_n = (0..n).map(|i| force(i).abs()).fold(0.0, f64::max);
             if it == 0 {
                 first_n = residual_n;
             }
@@ -213,7 +213,7 @@ impl ActiveSet {
                 self.unconverged = Some((delta, ev.states));
                 return Err(StepFailure::NotConverged {
                     residual_n,
-                    element: argmax_abs(&forces).map(|i| i / 2),
+                    element: argmax_abs(&(0..n).map(force).collect::<Vec<_>>()).map(|i| i / 2),
                 });
             }
             // The CMOD condition is nonlinear here (through G): hold it to what the force

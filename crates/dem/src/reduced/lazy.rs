@@ -306,9 +306,7 @@ impl Level for LazyLevel<'_> {
                 .flat_map(|&k| [input.z[2 * k], input.z[2 * k + 1]])
                 .collect();
             let control = match &input.control {
-                Control::Cmod { target_m } => Control::Cmod {
-                    target_m: *target_m,
-                },
+                cmod @ Control::Cmod { .. } => cmod.clone(),
                 Control::Opening { bonds, target_m } => {
                     let mut sub: Vec<usize> = bonds
                         .iter()
