@@ -294,33 +294,23 @@ fn migrate_store_moves_a_sqlite_history_to_postgres() {
 /// is refused, it stops the run and writes nothing: one success, by the other worker.
 #[test]
 fn a_worker_stalled_past_its_lease_writes_nothing_when_it_wakes() {
-    let url = fracfit_pgtest::database();
-    let rt = procs::runtime();
-    let store = store(&rt, &url);
-    let token = procs::token(&url);
-    let api = procs::api(&url, "stall-api");
-    let workers: Vec<Proc> = (0..2)
-        .map(|k| procs::worker(&url, &format!("stall-w{k}"), 1, 2.0))
-        .collect();
-    let id = submit_long(api.port, &token);
-    let stalled = owner(&running(&rt, &store, id), &workers);
-    let signal = |sig: &str| {
-        let ok = std::process::Command::new("kill")
-            .args([sig, &workers[stalled].pid().to_string()])
-            .status()
-            .expect("kill");
-        assert!(ok.success(), "kill {sig}");
-    };
+    let pair = Stall::start("stall", 2.0);
+    let Stall {
+        rt, store, workers, ..
+    } = &pair;
+    let id = submit_long(pair.api.port, &pair.token);
+    let stalled = owner(&running(rt, store, id), workers);
+    let signal = |sig: &str| pair.signal(sig, stalled);
     signal("-STOP");
-    let taken = wait_job(&rt, &store, id, Duration::from_secs(60), |j| j.claims == 2);
-    assert_ne!(owner(&taken, &workers), stalled);
+    let taken = wait_job(rt, store, id, Duration::from_secs(60), |j| j.claims == 2);
+    assert_ne!(owner(&taken, workers), stalled);
     signal("-CONT");
-    let done = wait_job(&rt, &store, id, Duration::from_secs(180), |j| {
+    let done = wait_job(rt, store, id, Duration::from_secs(180), |j| {
         j.state.is_terminal()
     });
     assert_eq!(done.state, JobState::Succeeded, "{done:?}");
     assert_ne!(
-        owner(&done, &workers),
+        owner(&done, workers),
         stalled,
         "the result is the other worker's"
     );
@@ -331,14 +321,142 @@ fn a_worker_stalled_past_its_lease_writes_nothing_when_it_wakes() {
         [Some("lease expired"), Some("succeeded")],
         "{attempts:?}"
     );
-    // The woken worker learns it lost the job and says so.
+    says_lease_lost(&workers[stalled]);
+}
+
+/// An API process and two single-thread worker processes on a fresh database, for the tests
+/// that stop a worker.
+struct Stall {
+    url: String,
+    rt: tokio::runtime::Runtime,
+    store: Store,
+    token: String,
+    api: Proc,
+    workers: Vec<Proc>,
+}
+
+impl Stall {
+    fn start(tag: &str, lease_s: f64) -> Self {
+        let url = fracfit_pgtest::database();
+        let rt = procs::runtime();
+        let store = store(&rt, &url);
+        let token = procs::token(&url);
+        let api = procs::api(&url, &format!("{tag}-api"));
+        let workers = (0..2)
+            .map(|k| procs::worker(&url, &format!("{tag}-w{k}"), 1, lease_s))
+            .collect();
+        Self {
+            url,
+            rt,
+            store,
+            token,
+            api,
+            workers,
+        }
+    }
+
+    /// Sends `sig` (`-STOP`, `-CONT`) to worker `w`.
+    fn signal(&self, sig: &str, w: usize) {
+        let ok = std::process::Command::new("kill")
+            .args([sig, &self.workers[w].pid().to_string()])
+            .status()
+            .expect("kill");
+        assert!(ok.success(), "kill {sig}");
+    }
+}
+
+/// Waits until a woken worker says it lost the job (30 s at most).
+fn says_lease_lost(worker: &Proc) {
     let start = Instant::now();
-    while !workers[stalled].log_text().contains("lease lost") {
+    while !worker.log_text().contains("lease lost") {
         assert!(
             start.elapsed() < Duration::from_secs(30),
             "{}",
-            workers[stalled].log_text()
+            worker.log_text()
         );
         std::thread::sleep(Duration::from_millis(100));
     }
+}
+
+/// Whether process `pid`'s store session sits idle inside a transaction that has written
+/// (holds a row lock): a client stopped between two statements.
+fn stalled_in_a_transaction(
+    rt: &tokio::runtime::Runtime,
+    conn: &mut sqlx::PgConnection,
+    pid: u32,
+) -> bool {
+    let held: i64 = rt
+        .block_on(
+            sqlx::query_scalar(
+                "SELECT count(*) FROM pg_stat_activity WHERE datname = current_database() \
+                 AND application_name = $1 AND state = 'idle in transaction' \
+                 AND backend_xid IS NOT NULL",
+            )
+            .bind(format!("fracfit {pid}"))
+            .fetch_one(conn),
+        )
+        .expect("pg_stat_activity");
+    held > 0
+}
+
+/// Regression (CI of 13f1f08, `a_worker_stalled_past_its_lease_writes_nothing_when_it_wakes`
+/// waited 60 s): a worker stopped between two statements of its progress transaction kept
+/// the job row locked, and the other worker's lease sweep waited on that lock for good. The
+/// job's worker is stopped and woken until it is caught inside a transaction that holds a
+/// row; the server must end that transaction (5 s) so the other worker takes the job over,
+/// and the woken worker must find it lost.
+#[test]
+fn regression_a_worker_stopped_inside_a_transaction_does_not_hold_the_job_row() {
+    use sqlx::Connection;
+    let pair = Stall::start("txstall", 3.0);
+    let Stall {
+        url,
+        rt,
+        store,
+        token,
+        api,
+        workers,
+    } = &pair;
+    let e = procs::upload_synthetic(api.port, token);
+    let mut body = procs::long_calibration(e);
+    // Many starts: the fit must still be running when the worker is caught (one start
+    // converges in about 70 runs, seconds).
+    body["max_evals"] = 10_000.into();
+    body["starts"] = 64.into();
+    let (status, j) =
+        procs::post(api.port, "/v1/calibrations", token, None, &body).expect("submit");
+    assert_eq!(status, 202, "{j}");
+    let id = j["id"].as_i64().expect("id");
+    running(rt, store, id);
+    let signal = |sig: &str, w: usize| pair.signal(sig, w);
+    let mut conn = rt
+        .block_on(sqlx::PgConnection::connect(url))
+        .expect("connect");
+    let start = Instant::now();
+    let mut tries = 0;
+    // Whoever runs the job is stopped: a lease lost while stopping and waking moves it.
+    let (stalled, claims) = loop {
+        let j = rt.block_on(store.job(id)).expect("read").expect("job");
+        assert_eq!(j.state, JobState::Running, "{j:?}");
+        let w = owner(&j, workers);
+        signal("-STOP", w);
+        std::thread::sleep(Duration::from_millis(20));
+        if stalled_in_a_transaction(rt, &mut conn, workers[w].pid()) {
+            break (w, j.claims);
+        }
+        signal("-CONT", w);
+        tries += 1;
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "the worker was never caught inside a transaction in {tries} tries"
+        );
+        std::thread::sleep(Duration::from_millis(1 + tries % 7));
+    };
+    eprintln!("caught inside a transaction after {tries} tries");
+    let taken = wait_job(rt, store, id, Duration::from_secs(30), |j| {
+        j.claims == claims + 1
+    });
+    assert_ne!(owner(&taken, workers), stalled);
+    signal("-CONT", stalled);
+    says_lease_lost(&workers[stalled]);
 }

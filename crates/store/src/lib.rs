@@ -91,6 +91,22 @@ pub struct Store {
 const SQLITE_PRAGMAS: &str = "PRAGMA journal_mode = WAL; PRAGMA synchronous = NORMAL; \
      PRAGMA foreign_keys = ON; PRAGMA busy_timeout = 10000;";
 
+/// PostgreSQL's setting for every session: a transaction left open by a client that stopped
+/// mid-way (a worker stalled or its machine lost between two statements) is ended by the
+/// server after this long, releasing the job row it locked. Without it the row stays locked
+/// until the client wakes, and every other worker's lease sweep waits on it. The store's own
+/// transactions last milliseconds; this is far above them and below any sensible lease.
+/// The session is named after this process (`fracfit <pid>`) so `pg_stat_activity` shows
+/// whose it is.
+const POSTGRES_IDLE_TRANSACTION: &str = "SET idle_in_transaction_session_timeout = '5s'";
+
+fn postgres_session_name() -> sqlx::AssertSqlSafe<String> {
+    sqlx::AssertSqlSafe(format!(
+        "SET application_name = 'fracfit {}'",
+        std::process::id()
+    ))
+}
+
 impl Store {
     /// Opens (creating if needed) the SQLite file at `path` and runs the migrations.
     pub async fn open(path: &std::path::Path) -> Result<Self, StoreError> {
@@ -113,7 +129,13 @@ impl Store {
                     Ok(())
                 })
             }),
-            Backend::Postgres => options,
+            Backend::Postgres => options.after_connect(|conn, _| {
+                Box::pin(async move {
+                    conn.execute(POSTGRES_IDLE_TRANSACTION).await?;
+                    conn.execute(postgres_session_name()).await?;
+                    Ok(())
+                })
+            }),
         };
         let pool = options.connect(&url.sqlx_url()).await?;
         match url.backend() {
