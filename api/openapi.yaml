@@ -205,11 +205,11 @@ components:
     SceneRef:
       description: A scene object (see the README's scene fields) or a bundled example's name
       oneOf:
-        - { type: string, enum: [dct_homogeneous, seb_gregoire2013, dct_heterogeneous_case1, dct_heterogeneous_case2, dct_heterogeneous_case3] }
+        - { type: string, enum: [dct_homogeneous, seb_gregoire2013, seb_asphalt, dct_heterogeneous_case1, dct_heterogeneous_case2, dct_heterogeneous_case3] }
         - { type: object }
     CalibrationRequest:
       type: object
-      description: "Give experiment_id (one curve) or experiment_ids (replicate specimens of the scene: one joint fit, each curve's own fit, the spread and the outliers), not both"
+      description: "Give experiment_id (one curve) or experiment_ids (replicate specimens of the scene: one joint fit, each curve's own fit, the spread and the outliers), not both; other_specimens adds specimens of other scenes"
       required: [scene]
       additionalProperties: false
       properties:
@@ -228,6 +228,20 @@ components:
         peak_weight: { type: number, default: 0 }
         gf_weight: { type: number, default: 0 }
         bounds: { type: object, default: {}, additionalProperties: { type: object, properties: { initial: { type: number }, lower: { type: number }, upper: { type: number } } } }
+        other_specimens:
+          type: array
+          default: []
+          description: "Further specimens of the same material (an SE(B) beside the DC(T)), each its own scene and curves; the fitted parameters are shared, each curve is compared with its own scene's run, and the result's specimens gives each scene's fitted curve. At most 16 curves in all."
+          items: { $ref: '#/components/schemas/OtherSpecimen' }
+    OtherSpecimen:
+      type: object
+      required: [scene, experiment_ids]
+      additionalProperties: false
+      properties:
+        scene: { $ref: '#/components/schemas/SceneRef' }
+        set: { type: array, items: { type: string }, default: [], description: "Its own overrides, applied after the request's set" }
+        experiment_ids: { type: array, items: { type: integer }, minItems: 1, uniqueItems: true, description: "Its measured curves" }
+        name: { type: [string, 'null'], description: "What results call it (default: the example's name, or other_specimens[k])" }
     SimulationRequest:
       type: object
       required: [scene]

@@ -10,7 +10,7 @@ use std::sync::Arc;
 
 use fracfit_calib::twin::{TwinOptions, twin_curve};
 use fracfit_calib::{Param, SceneForward, SolverConfig, Space, calibrate};
-use fracfit_tests::case2_coarse;
+use fracfit_tests::{case2_coarse, report_agrees_with_recovery};
 
 #[test]
 fn mastic_and_interface_strengths_are_recovered_or_reported_as_undetermined() {
@@ -64,51 +64,11 @@ fn mastic_and_interface_strengths_are_recovered_or_reported_as_undetermined() {
         println!("warning: {w}");
     }
     println!("converged {} ({})", r.converged, r.termination);
-    // ln(fit / truth), projected on each eigen-direction.
-    let error: Vec<(&str, f64)> = truths
-        .iter()
-        .map(|&(key, t)| (key, (r.parameters[key].value / t).ln()))
-        .collect();
-    let profile = id
-        .profile
-        .as_ref()
-        .expect("every fit profiles its parameters");
-    for (key, e) in &error {
-        println!(
-            "{key}: ln(fit/truth) {e:+.4}; profile ±{:?}, interval {:?}; sandwich ±{:?}",
-            profile.relative_std_error[*key],
-            profile.interval[*key],
-            r.parameters[*key]
-                .std_error
-                .map(|s| s / r.parameters[*key].value)
-        );
-    }
     for s in &r.starts {
         println!(
             "start from {:?}: cost {:.5e}, reached {:?}",
             s.from, s.best_cost, s.reached
         );
     }
-    if id.identifiable {
-        // Reported as determined: each truth within 5 % and within three profile half-widths.
-        for (key, e) in &error {
-            let se = profile.relative_std_error[*key].expect("determined, so bounded");
-            assert!(
-                e.abs() <= 0.05,
-                "{key} reported as determined but off by {e:.4}"
-            );
-            assert!(
-                e.abs() <= 3.0 * se,
-                "{key}: off by {e:.4}, beyond 3 × ±{se:.4}"
-            );
-        }
-    } else {
-        assert!(
-            r.warnings.iter().any(|w| w.starts_with("not identifiable")
-                && w.contains("mastic.strength_mpa")
-                && w.contains("interface.strength_mpa")),
-            "{:?}",
-            r.warnings
-        );
-    }
+    report_agrees_with_recovery(&r, &truths);
 }

@@ -8,9 +8,9 @@
 use std::sync::Arc;
 
 use fracfit_calib::curve::MeasuredCurve;
-use fracfit_calib::twin::{TwinOptions, twin_curve};
 use fracfit_calib::{Calibration, Param, SceneForward, SolverConfig, Space, calibrate};
 use fracfit_specimen::Scene;
+use fracfit_tests::noisy_twin;
 
 fn base() -> Scene {
     let path = format!(
@@ -23,18 +23,7 @@ fn base() -> Scene {
 
 /// A noisy twin of the base scene with this strength (MPa) and Gf (J/m²).
 fn twin(strength_mpa: f64, gf_j_m2: f64, seed: u64) -> MeasuredCurve {
-    let mut truth = base();
-    truth.material.strength_mpa = strength_mpa;
-    truth.material.fracture_energy_j_m2 = gf_j_m2;
-    twin_curve(
-        &truth,
-        &TwinOptions {
-            relative_noise: 0.02,
-            seed,
-            max_step_mm: 0.002,
-        },
-    )
-    .expect("twin curve")
+    noisy_twin(&base(), strength_mpa, gf_j_m2, seed)
 }
 
 /// The joint fit of `curves`, from the base scene's values as the initial guess.

@@ -64,6 +64,73 @@ pub fn guinea_slope_n_per_m(e_prime_pa: f64, (b, w, s, a): (f64, f64, f64, f64))
     e_prime_pa * b * w * w / (6.0 * s * a * v)
 }
 
+/// A twin "measured" curve of `scene` with this strength (MPa) and Gf (J/m²): 2 % Gaussian
+/// noise on each force (seed `seed`), steps of at most 2 µm.
+pub fn noisy_twin(
+    scene: &fracfit_specimen::Scene,
+    strength_mpa: f64,
+    gf_j_m2: f64,
+    seed: u64,
+) -> fracfit_calib::MeasuredCurve {
+    let mut truth = scene.clone();
+    truth.material.strength_mpa = strength_mpa;
+    truth.material.fracture_energy_j_m2 = gf_j_m2;
+    fracfit_calib::twin::twin_curve(
+        &truth,
+        &fracfit_calib::twin::TwinOptions {
+            relative_noise: 0.02,
+            seed,
+            max_step_mm: 0.002,
+        },
+    )
+    .expect("twin curve")
+}
+
+/// Asserts that a fit's identifiability report and its recovery of `truths` (key, value)
+/// agree: a fit reported as identifiable lands each truth within 5 % and within three
+/// profile half-widths; one that is not says so in a warning naming every key. A tight
+/// interval around a wrong value fails.
+pub fn report_agrees_with_recovery(r: &fracfit_calib::Calibration, truths: &[(&str, f64)]) {
+    let id = r
+        .identifiability
+        .as_ref()
+        .expect("an identifiability report");
+    let profile = id
+        .profile
+        .as_ref()
+        .expect("every fit profiles its parameters");
+    for &(key, truth) in truths {
+        let e = (r.parameters[key].value / truth).ln();
+        println!(
+            "{key}: ln(fit/truth) {e:+.4}; profile ±{:?}, interval {:?}; sandwich ±{:?}",
+            profile.relative_std_error[key],
+            profile.interval[key],
+            r.parameters[key]
+                .std_error
+                .map(|s| s / r.parameters[key].value)
+        );
+        if id.identifiable {
+            let se = profile.relative_std_error[key].expect("determined, so bounded");
+            assert!(
+                e.abs() <= 0.05,
+                "{key} reported as determined but off by {e:.4}"
+            );
+            assert!(
+                e.abs() <= 3.0 * se,
+                "{key}: off by {e:.4}, beyond 3 × ±{se:.4}"
+            );
+        }
+    }
+    if !id.identifiable {
+        assert!(
+            r.warnings.iter().any(|w| w.starts_with("not identifiable")
+                && truths.iter().all(|(key, _)| w.contains(key))),
+            "{:?}",
+            r.warnings
+        );
+    }
+}
+
 #[cfg(test)]
 mod manifest {
     /// Cargo compiles only the test files `Cargo.toml` lists (`autotests = false`: the files

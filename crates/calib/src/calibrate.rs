@@ -19,7 +19,7 @@ use crate::profile;
 use crate::progress::ProgressObserver;
 pub use crate::progress::{Progress, ProgressSink};
 use crate::replicates::{self, ReplicateFit, ReplicateReport};
-pub use crate::report::{Calibration, Correlation, Fitted, StartResult};
+pub use crate::report::{Calibration, Correlation, Fitted, SpecimenFit, StartResult};
 use crate::report::{Figures, rms};
 use crate::residuals::Targets;
 use crate::simplex::Simplex;
@@ -78,7 +78,9 @@ impl Calibrator<'_> {
             return Err(CalibError::field("data", "no measured curve was given"));
         }
         let mut result = self.fit(control, sink.clone())?;
-        if self.measured.len() > 1 {
+        // Replicates of one scene get their own fits; specimens of several scenes their
+        // scenes' fits (`specimens`) instead.
+        if self.measured.len() > 1 && self.forward.scene_names().is_empty() {
             let report = self.own_fits(&result, control, &sink)?;
             for c in report.curves.iter().filter(|c| c.outlier) {
                 result.warnings.push(format!(
@@ -109,7 +111,7 @@ impl Calibrator<'_> {
         }
         let targets = Targets::new(self.measured, self.config.residuals);
         let ranges = targets.ranges();
-        let joint_r = targets.evaluate(&joint.curve_fit);
+        let joint_r = targets.evaluate(std::slice::from_ref(&joint.curve_fit));
         let mut fits = Vec::with_capacity(self.measured.len());
         for (k, curve) in self.measured.iter().enumerate() {
             let own = Calibrator {
@@ -149,7 +151,10 @@ impl Calibrator<'_> {
     /// start runs from there and the result is made again.
     fn fit(&self, control: &Control, sink: ProgressSink) -> Result<Calibration, CalibError> {
         let started = Instant::now();
-        let residuals = Targets::new(self.measured, self.config.residuals);
+        let scenes: Vec<usize> = (0..self.measured.len())
+            .map(|k| self.forward.scene_of(k))
+            .collect();
+        let residuals = Targets::of_scenes(self.measured, &scenes, self.config.residuals);
         let log = Arc::new(Mutex::new(Log::default()));
         let context = StartContext {
             residuals: &residuals,
@@ -359,7 +364,8 @@ impl Calibrator<'_> {
         if !acc.ended.converged {
             warnings.push(format!("not converged: {}", acc.ended.termination));
         }
-        let figures = Figures::of(f.residuals, &best.residuals, &best.curve);
+        let figures = Figures::of(f.residuals, &best.residuals, &best.curves);
+        let specimens = self.specimens(f.residuals, &figures, &best.curves);
         let realisations = match self.forward.band(&self.space, &best.u) {
             Some(Ok(band)) => Some(band),
             Some(Err(why)) => {
@@ -390,11 +396,12 @@ impl Calibrator<'_> {
             termination: acc.ended.termination.clone(),
             warnings,
             starts: acc.starts.clone(),
-            curve_fit: best.curve,
+            curve_fit: best.curves.first().cloned().unwrap_or_default(),
             curve_measured: self.measured[0].points(),
             measured: self.measured[0].summary(),
             replicates: None,
             realisations,
+            specimens,
             identifiability: information,
             residual_points: f.residuals.len(),
             config: self.config,
@@ -432,6 +439,45 @@ impl Calibrator<'_> {
         let log = Arc::new(Mutex::new(Log::default()));
         let objective = Objective::new(self.forward, &self.space, residuals, own, log);
         profile::profile(&objective, &self.space, at, guess)
+    }
+
+    /// Each scene's part of a fit to several scenes; `None` for one scene.
+    fn specimens(
+        &self,
+        targets: &Targets,
+        figures: &Figures,
+        curves: &[Vec<[f64; 2]>],
+    ) -> Option<Vec<SpecimenFit>> {
+        let names = self.forward.scene_names();
+        if names.is_empty() {
+            return None;
+        }
+        let fits = names
+            .into_iter()
+            .enumerate()
+            .map(|(s, scene)| {
+                let own: Vec<usize> = (0..targets.scenes.len())
+                    .filter(|&k| targets.scenes[k] == s)
+                    .collect();
+                SpecimenFit {
+                    scene,
+                    curves_measured: own.iter().map(|&k| self.measured[k].points()).collect(),
+                    curves: own,
+                    rms_error_pct_of_peak: figures
+                        .scene_rms_pct
+                        .get(s)
+                        .copied()
+                        .unwrap_or(f64::NAN),
+                    peak_force_error_pct: figures
+                        .scene_peak_pct
+                        .get(s)
+                        .copied()
+                        .unwrap_or(f64::NAN),
+                    curve_fit: curves.get(s).cloned().unwrap_or_default(),
+                }
+            })
+            .collect();
+        Some(fits)
     }
 
     fn fitted(&self, values: &[f64], u: Option<&Uncertainty>) -> BTreeMap<String, Fitted> {

@@ -21,6 +21,23 @@ pub trait Forward: Send + Sync {
     fn band(&self, _space: &Space, _u: &[f64]) -> Option<Result<Band, String>> {
         None
     }
+
+    /// The simulated curves at `u`, one per scene of the model (one for a model of one scene,
+    /// several for specimens of one material, `crate::joint`).
+    fn curves(&self, space: &Space, u: &[f64]) -> Result<Vec<Vec<[f64; 2]>>, String> {
+        self.curve(space, u).map(|c| vec![c])
+    }
+
+    /// Which of [`Forward::curves`] the measured curve `k` (in the order given) is compared
+    /// with.
+    fn scene_of(&self, _curve: usize) -> usize {
+        0
+    }
+
+    /// The scenes' names, for a model of several; empty for a model of one.
+    fn scene_names(&self) -> Vec<String> {
+        Vec::new()
+    }
 }
 
 /// The spread of the curves a forward model averages (microstructure realisations,

@@ -6,7 +6,7 @@
 //! [`simplex`] and [`lm`] are the two solvers; [`progress`] reports each iteration;
 //! [`uncertainty`] gives standard errors and the information's eigen-analysis; [`profile`]
 //! gives profile-likelihood intervals; [`identify`] words the identifiability warnings;
-//! [`replicates`] reports replicate specimens; [`realisations`] averages microstructure draws; [`report`] holds the result; [`calibrate`]
+//! [`replicates`] reports replicate specimens; [`joint`] fits specimens of several scenes; [`realisations`] averages microstructure draws; [`report`] holds the result; [`calibrate`]
 //! ties them together; [`twin`] makes synthetic "measured" curves for the regression tests.
 
 pub mod calibrate;
@@ -16,6 +16,7 @@ pub mod defaults;
 pub mod forward;
 pub mod halton;
 pub mod identify;
+pub mod joint;
 pub mod lm;
 pub mod objective;
 pub mod params;

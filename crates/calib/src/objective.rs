@@ -99,8 +99,8 @@ pub struct Best {
     pub cost: f64,
     /// Residual vector.
     pub residuals: Vec<f64>,
-    /// Simulated curve.
-    pub curve: Vec<[f64; 2]>,
+    /// Simulated curves, one per scene.
+    pub curves: Vec<Vec<[f64; 2]>>,
 }
 
 /// What every evaluation leaves behind (shared with the progress observer).
@@ -115,6 +115,9 @@ pub struct Log {
     /// Why the run was stopped, if it was.
     pub stopped: Option<Stop>,
 }
+
+/// A forward run's residuals and its curves (one per scene).
+type Run = (Vec<f64>, Vec<Vec<[f64; 2]>>);
 
 /// The residual function of one start.
 pub struct Objective<'a> {
@@ -206,15 +209,15 @@ impl<'a> Objective<'a> {
             .collect())
     }
 
-    /// One forward run's residuals and curve, or why it failed.
-    fn run(&self, u: &[f64]) -> Result<(Vec<f64>, Vec<[f64; 2]>), String> {
+    /// One forward run's residuals and curves, or why it failed.
+    fn run(&self, u: &[f64]) -> Result<Run, String> {
         if !u.iter().all(|x| x.is_finite()) {
             return Err(format!("non-finite parameter point {u:?}"));
         }
-        self.forward.curve(self.space, u).and_then(|curve| {
-            let r = self.residuals.evaluate(&curve);
+        self.forward.curves(self.space, u).and_then(|curves| {
+            let r = self.residuals.evaluate(&curves);
             if r.iter().all(|x| x.is_finite()) {
-                Ok((r, curve))
+                Ok((r, curves))
             } else {
                 Err("the simulated curve is not finite".to_string())
             }
@@ -223,8 +226,8 @@ impl<'a> Objective<'a> {
 
     /// Records a run (a failure at the penalty, the best point so far) and gives its
     /// residuals.
-    fn book(&self, u: &[f64], run: Result<(Vec<f64>, Vec<[f64; 2]>), String>) -> Vec<f64> {
-        let (r, curve) = match run {
+    fn book(&self, u: &[f64], run: Result<Run, String>) -> Vec<f64> {
+        let (r, curves) = match run {
             Ok(ok) => ok,
             Err(why) => {
                 if let Ok(mut log) = self.log.lock() {
@@ -237,13 +240,13 @@ impl<'a> Objective<'a> {
         let cost: f64 = r.iter().map(|x| x * x).sum();
         if let Ok(mut log) = self.log.lock()
             && log.best.as_ref().is_none_or(|b| cost < b.cost)
-            && !curve.is_empty()
+            && !curves.is_empty()
         {
             log.best = Some(Best {
                 u: u.to_vec(),
                 cost,
                 residuals: r.clone(),
-                curve,
+                curves,
             });
         }
         r

@@ -97,10 +97,31 @@ pub struct Calibration {
     /// their spread at the fitted parameters.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub realisations: Option<crate::realisations::Band>,
+    /// With several scenes (specimens of one material): each scene's fitted curve and its
+    /// measured curves (`curve_fit` is the first scene's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub specimens: Option<Vec<SpecimenFit>>,
     /// Compared points.
     pub residual_points: usize,
     /// The configuration used.
     pub config: SolverConfig,
+}
+
+/// One scene of a fit to several: its fitted curve and how it meets its measured curves.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SpecimenFit {
+    /// The scene's name (its file or example).
+    pub scene: String,
+    /// The measured curves compared with it (0-based, in the order given).
+    pub curves: Vec<usize>,
+    /// RMS of the force residuals of those curves, % of each one's peak.
+    pub rms_error_pct_of_peak: f64,
+    /// Fitted peak over the mean measured peak of those curves, minus 1, %.
+    pub peak_force_error_pct: f64,
+    /// The scene's fitted curve `[[cmod_mm, force_n], …]`.
+    pub curve_fit: Vec<[f64; 2]>,
+    /// Its measured (cleaned) curves.
+    pub curves_measured: Vec<Vec<[f64; 2]>>,
 }
 
 /// RMS of a residual slice (–).
@@ -108,37 +129,62 @@ pub(crate) fn rms(r: &[f64]) -> f64 {
     (r.iter().map(|x| x * x).sum::<f64>() / r.len().max(1) as f64).sqrt()
 }
 
-/// The fit's headline errors (%): RMS over every compared point of every curve; the peak
-/// against the curves' mean peak; ∫F dCMOD against each curve's, averaged.
+/// The fit's headline errors (%): RMS over every compared point of every curve; for each
+/// scene its simulated peak against the mean peak of its curves, and ∫F dCMOD against each
+/// curve's, averaged over the curves; the scenes' peak errors averaged.
 pub(crate) struct Figures {
     pub rms_pct: f64,
     pub peak_pct: f64,
     pub gf_pct: f64,
+    /// Each scene's RMS (%) over its curves' compared points.
+    pub scene_rms_pct: Vec<f64>,
+    /// Each scene's peak error (%).
+    pub scene_peak_pct: Vec<f64>,
 }
 
 impl Figures {
-    pub(crate) fn of(targets: &Targets, r: &[f64], curve: &[[f64; 2]]) -> Self {
+    pub(crate) fn of(targets: &Targets, r: &[f64], curves: &[Vec<[f64; 2]>]) -> Self {
+        let scenes = targets.scene_count().max(1);
         let mut points = Vec::new();
-        for (t, range) in targets.curves.iter().zip(targets.ranges()) {
-            points.extend_from_slice(&r[range.start..range.start + t.cmod_mm.len()]);
-        }
-        let n = targets.curves.len() as f64;
-        let peak_fit = curve
+        let mut scene_points = vec![Vec::new(); scenes];
+        for ((t, range), &s) in targets
+            .curves
             .iter()
-            .filter(|p| p[0] <= targets.final_cmod_mm())
-            .map(|p| p[1])
-            .fold(0.0, f64::max);
-        let peak_measured = targets.curves.iter().map(|t| t.peak_force_n).sum::<f64>() / n;
+            .zip(targets.ranges())
+            .zip(&targets.scenes)
+        {
+            let own = &r[range.start..range.start + t.cmod_mm.len()];
+            points.extend_from_slice(own);
+            scene_points[s].extend_from_slice(own);
+        }
+        let empty = Vec::new();
+        let curve = |s: usize| curves.get(s).unwrap_or(&empty);
+        let scene_peak: Vec<f64> = (0..scenes)
+            .map(|s| {
+                let end = targets.final_cmod_mm(s);
+                let fit = curve(s)
+                    .iter()
+                    .filter(|p| p[0] <= end)
+                    .map(|p| p[1])
+                    .fold(0.0, f64::max);
+                let peaks: Vec<f64> = targets.of_scene(s).map(|t| t.peak_force_n).collect();
+                let measured = peaks.iter().sum::<f64>() / peaks.len().max(1) as f64;
+                fit / measured - 1.0
+            })
+            .collect();
         let gf = targets
             .curves
             .iter()
-            .map(|t| t.area_of(curve) / t.area_n_mm - 1.0)
+            .zip(&targets.scenes)
+            .map(|(t, &s)| t.area_of(curve(s)) / t.area_n_mm - 1.0)
             .sum::<f64>()
-            / n;
+            / targets.curves.len() as f64;
         Self {
             rms_pct: 100.0 * rms(&points),
-            peak_pct: 100.0 * (peak_fit / peak_measured - 1.0),
+            peak_pct: 100.0 * scene_peak.iter().sum::<f64>() / scenes as f64,
             gf_pct: 100.0 * gf,
+            scene_rms_pct: scene_points.iter().map(|p| 100.0 * rms(p)).collect(),
+            scene_peak_pct: scene_peak.iter().map(|p| 100.0 * p).collect(),
         }
     }
 }

@@ -126,20 +126,29 @@ impl Residuals {
     }
 }
 
-/// The measured side of a fit to one or more curves of one scene (replicate specimens):
-/// each curve's residuals in turn, against the same simulated curve, so every replicate
-/// weighs by its points, each over its own peak.
+/// The measured side of a fit to one or more curves: replicate specimens of one scene, or
+/// specimens of several scenes of one material. Each curve's residuals come in turn, against
+/// the simulated curve of its own scene, so every curve weighs by its points, each over its
+/// own peak.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Targets {
     /// One per measured curve, in the order given.
     pub curves: Vec<Residuals>,
+    /// For each curve, which simulated curve (scene) it is compared with.
+    pub scenes: Vec<usize>,
 }
 
 impl Targets {
-    /// The targets of `curves` (at least one; the caller checks).
+    /// The targets of `curves` (at least one; the caller checks), all of one scene.
     pub fn new(curves: &[MeasuredCurve], options: ResidualOptions) -> Self {
+        Self::of_scenes(curves, &vec![0; curves.len()], options)
+    }
+
+    /// The targets of `curves`, curve `k` compared with the simulated curve `scenes[k]`.
+    pub fn of_scenes(curves: &[MeasuredCurve], scenes: &[usize], options: ResidualOptions) -> Self {
         Self {
             curves: curves.iter().map(|c| Residuals::new(c, options)).collect(),
+            scenes: scenes.to_vec(),
         }
     }
 
@@ -166,20 +175,35 @@ impl Targets {
             .collect()
     }
 
-    /// The residual vector of a simulated curve (–).
-    pub fn evaluate(&self, simulated: &[[f64; 2]]) -> Vec<f64> {
+    /// The residual vector of the simulated curves, one per scene (–). A scene without a
+    /// simulated curve scores every point as missing force (the curve is taken as zero).
+    pub fn evaluate(&self, simulated: &[Vec<[f64; 2]>]) -> Vec<f64> {
         self.curves
             .iter()
-            .flat_map(|c| c.evaluate(simulated))
+            .zip(&self.scenes)
+            .flat_map(|(c, &s)| c.evaluate(simulated.get(s).map_or(&[][..], Vec::as_slice)))
             .collect()
     }
 
-    /// The last measured CMOD of any curve (mm): the simulation runs to here.
-    pub fn final_cmod_mm(&self) -> f64 {
-        self.curves
-            .iter()
+    /// The last measured CMOD of the curves of scene `scene` (mm): its run goes to here.
+    pub fn final_cmod_mm(&self, scene: usize) -> f64 {
+        self.of_scene(scene)
             .map(|c| c.final_cmod_mm)
             .fold(0.0, f64::max)
+    }
+
+    /// The curves compared with scene `scene`.
+    pub fn of_scene(&self, scene: usize) -> impl Iterator<Item = &Residuals> {
+        self.curves
+            .iter()
+            .zip(&self.scenes)
+            .filter(move |(_, s)| **s == scene)
+            .map(|(c, _)| c)
+    }
+
+    /// How many scenes the curves are compared with.
+    pub fn scene_count(&self) -> usize {
+        self.scenes.iter().max().map_or(0, |m| m + 1)
     }
 }
 

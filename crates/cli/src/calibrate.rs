@@ -1,6 +1,7 @@
 //! `fracfit calibrate --scene SCENE --data CURVE [--data CURVE …]`: fit strength and
 //! fracture energy (and on request E and the softening shape) to a measured force–CMOD
-//! curve, or jointly to replicate specimens' curves with each one's own fit beside.
+//! curve, or jointly to replicate specimens' curves with each one's own fit beside; with
+//! several `--scene`s, to one curve per scene (specimens of one material).
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -8,8 +9,9 @@ use std::sync::Arc;
 use anyhow::Context;
 use clap::Args;
 use fracfit_calib::defaults;
-use fracfit_calib::realisations::ForwardModel;
+use fracfit_calib::joint::FitModel;
 use fracfit_calib::replicates::ReplicateReport;
+use fracfit_calib::report::SpecimenFit;
 use fracfit_calib::uncertainty::{Identifiability, combination};
 use fracfit_calib::{
     Calibration, ColumnChoice, FitOptions, ForceUnit, MeasuredCurve, Param, Progress, ProgressSink,
@@ -22,14 +24,16 @@ use crate::simulate::load_scene;
 /// Arguments of `calibrate`.
 #[derive(Debug, Args)]
 pub struct CalibrateArgs {
-    /// Scene file (JSON): specimen, packing, material (its values are the initial guess).
-    #[arg(long)]
-    pub scene: PathBuf,
+    /// Scene file (JSON): specimen, packing, material (the first one's values are the initial
+    /// guess). Repeat it for specimens of one material (a DC(T) and an SE(B)): the fitted
+    /// parameters are shared, and the n-th `--data` was measured on the n-th scene.
+    #[arg(long, required = true)]
+    pub scene: Vec<PathBuf>,
     /// Measured curve: CSV as lab machines write it, or JSON `{cmod_mm, force_n}`. Repeat
-    /// it for replicate specimens of the scene: one joint fit, and each curve's own.
+    /// it for replicate specimens of one scene: one joint fit, and each curve's own.
     #[arg(long, required = true)]
     pub data: Vec<PathBuf>,
-    /// Override a scene field, e.g. `--set packing.radius_mm=1.0` (repeatable).
+    /// Override a field of every scene, e.g. `--set packing.radius_mm=1.0` (repeatable).
     #[arg(long = "set", value_name = "DOTTED.PATH=VALUE")]
     pub set: Vec<String>,
     /// Parameters to fit: strength, fracture_energy, youngs_modulus, softening_shape; in a
@@ -91,7 +95,13 @@ pub fn load_curve(path: &PathBuf, options: &ReadOptions) -> anyhow::Result<Measu
 
 /// Runs the command.
 pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
-    let scene = load_scene(&args.scene, &args.set)?;
+    let scenes = args
+        .scene
+        .iter()
+        .map(|path| Ok((path.display().to_string(), load_scene(path, &args.set)?)))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let curve_scene = curve_scenes(args.scene.len(), args.data.len())?;
+    let scene = &scenes[0].1;
     let force_unit = match &args.force_unit {
         Some(u) => Some(
             ForceUnit::parse(u)
@@ -109,7 +119,7 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         .map(|path| load_curve(path, &options))
         .collect::<anyhow::Result<Vec<_>>>()?;
     let params = Param::parse_list(&args.fit)?;
-    let space = Space::new(&scene, &params, &Default::default())?;
+    let space = Space::new(scene, &params, &Default::default())?;
     let config = FitOptions {
         solver: &args.solver,
         max_evals: args.max_evals,
@@ -126,7 +136,7 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
             describe(path, curve);
         }
     }
-    let model = ForwardModel::new(&scene, args.realisations, &measured)?;
+    let model = FitModel::new(&scenes, &curve_scene, args.realisations, &measured, &space)?;
     let quiet = args.quiet;
     let sink: ProgressSink = Arc::new(move |p: &Progress| {
         if !quiet {
@@ -149,6 +159,19 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         print_table(&result);
     }
     Ok(())
+}
+
+/// Which scene measured each of `data` curves: with one scene, all (replicates); with several,
+/// the n-th curve the n-th scene's.
+fn curve_scenes(scenes: usize, data: usize) -> anyhow::Result<Vec<usize>> {
+    match scenes {
+        1 => Ok(vec![0; data]),
+        n if n == data => Ok((0..n).collect()),
+        n => anyhow::bail!(
+            "--data: {data} curve files for {n} --scene files; with several scenes give one \
+             --data per --scene, in the same order (replicates need a single --scene)"
+        ),
+    }
 }
 
 fn describe(path: &std::path::Path, measured: &MeasuredCurve) {
@@ -197,6 +220,9 @@ fn plot(r: &Calibration) -> String {
         "calibration — RMS {:.2}% of peak, {} runs, {:.1} s",
         r.rms_error_pct_of_peak, r.evaluations, r.wall_s
     );
+    if let Some(specimens) = &r.specimens {
+        return plot_specimens(&title, specimens);
+    }
     let measured: Vec<(String, &[[f64; 2]])> = match &r.replicates {
         Some(rep) => rep
             .curves
@@ -244,6 +270,40 @@ fn plot(r: &Calibration) -> String {
         });
     }
     svg(&title, "CMOD (mm)", &series)
+}
+
+/// Each scene's measured curves and its fitted curve, a hue per scene (the fit darker).
+fn plot_specimens(title: &str, specimens: &[SpecimenFit]) -> String {
+    const FITTED: [&str; 6] = [
+        "#c0392b", "#1a5276", "#186a3b", "#5b2c6f", "#873600", "#0e6251",
+    ];
+    let names: Vec<(Vec<String>, String)> = specimens
+        .iter()
+        .map(|s| {
+            let measured = s
+                .curves
+                .iter()
+                .map(|k| format!("measured {} on {}", k + 1, s.scene))
+                .collect();
+            (measured, format!("fit: {}", s.scene))
+        })
+        .collect();
+    let mut series = Vec::new();
+    for (k, (s, (measured, fit))) in specimens.iter().zip(&names).enumerate() {
+        for (points, name) in s.curves_measured.iter().zip(measured) {
+            series.push(Series {
+                name,
+                points,
+                colour: MEASURED_COLOURS[(k + 1) % MEASURED_COLOURS.len()],
+            });
+        }
+        series.push(Series {
+            name: fit,
+            points: &s.curve_fit,
+            colour: FITTED[k % FITTED.len()],
+        });
+    }
+    svg(title, "CMOD (mm)", &series)
 }
 
 fn print_table(r: &Calibration) {
@@ -303,6 +363,16 @@ fn print_table(r: &Calibration) {
     }
     if let Some(rep) = &r.replicates {
         print_replicates(rep);
+    }
+    for s in r.specimens.iter().flatten() {
+        let curves: Vec<String> = s.curves.iter().map(|k| (k + 1).to_string()).collect();
+        println!(
+            "{:<30} curve {}  RMS {:.3} % of peak  peak {:+.3} %",
+            format!("scene {}", s.scene),
+            curves.join(", "),
+            s.rms_error_pct_of_peak,
+            s.peak_force_error_pct
+        );
     }
     for w in &r.warnings {
         println!("warning: {w}");

@@ -62,6 +62,17 @@ impl Problem {
         p
     }
 
+    /// The same problem with every field put under `prefix` (`scene.x` → `prefix.scene.x`):
+    /// a part of a request checked as a whole one would be.
+    pub fn under(mut self, prefix: &str) -> Self {
+        for e in &mut self.errors {
+            let old = std::mem::take(&mut e.field);
+            self.detail = self.detail.replacen(&old, &format!("{prefix}.{old}"), 1);
+            e.field = format!("{prefix}.{old}");
+        }
+        self
+    }
+
     /// 404.
     pub fn not_found(what: impl Into<String>) -> Self {
         Self::new(

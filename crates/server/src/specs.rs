@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::problem::Problem;
 
 /// Bundled scenes a request may name instead of sending one.
-pub const EXAMPLES: [(&str, &str); 5] = [
+pub const EXAMPLES: [(&str, &str); 6] = [
     (
         "dct_homogeneous",
         include_str!("../../../examples/dct_homogeneous.json"),
@@ -19,6 +19,10 @@ pub const EXAMPLES: [(&str, &str); 5] = [
     (
         "seb_gregoire2013",
         include_str!("../../../examples/seb_gregoire2013.json"),
+    ),
+    (
+        "seb_asphalt",
+        include_str!("../../../examples/seb_asphalt.json"),
     ),
     (
         "dct_heterogeneous_case1",
@@ -163,6 +167,30 @@ pub struct CalibrationRequest {
     /// Bounds and initial guesses by parameter key.
     #[serde(default)]
     pub bounds: BTreeMap<String, ParamOverride>,
+    /// Further specimens of the same material (an SE(B) beside the DC(T), another geometry),
+    /// each with its own scene and curves; the fitted parameters are shared by all.
+    #[serde(default)]
+    pub other_specimens: Vec<OtherSpecimen>,
+    /// The example `scene` named before the worker replaced it by the scene pinned at
+    /// submission (results still call it by that name).
+    #[serde(skip)]
+    pub scene_name: Option<String>,
+}
+
+/// A further specimen of a calibration's material: its scene and its measured curves.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct OtherSpecimen {
+    /// The scene: an object, or an example's name (stored as the example's JSON).
+    pub scene: SceneRef,
+    /// Its own overrides, after the request's `set`.
+    #[serde(default)]
+    pub set: Vec<String>,
+    /// Its measured curves.
+    pub experiment_ids: Vec<i64>,
+    /// What results call it: the example's name, or `other_specimens[k]`.
+    #[serde(default)]
+    pub name: Option<String>,
 }
 
 // The defaults are the library's (`fracfit_calib::defaults`), one definition.
@@ -193,6 +221,10 @@ fn default_points() -> usize {
 pub struct CalibrationPlan {
     /// The scene (initial guess).
     pub scene: Scene,
+    /// Every scene with its name: `scene` first, then the other specimens'.
+    pub scenes: Vec<(String, Scene)>,
+    /// For each measured curve (in [`CalibrationRequest::experiments`]' order), its scene.
+    pub curve_scenes: Vec<usize>,
     /// The parameter space.
     pub space: Space,
     /// Solver configuration.
@@ -204,8 +236,87 @@ pub const MAX_REPLICATES: usize = 16;
 
 impl CalibrationRequest {
     /// The measured curves: `experiment_id`, or every one of `experiment_ids` (exactly one of
-    /// the two, each id once), with the field that names each.
+    /// the two), then each other specimen's; each id once, with the field that names it.
     pub fn experiments(&self) -> Result<Vec<(String, i64)>, Problem> {
+        let mut out = self.own_experiments()?;
+        for (k, other) in self.other_specimens.iter().enumerate() {
+            if other.experiment_ids.is_empty() {
+                return Err(Problem::field(
+                    format!("other_specimens[{k}].experiment_ids"),
+                    "names no curve: every specimen needs at least one",
+                ));
+            }
+            for (j, &id) in other.experiment_ids.iter().enumerate() {
+                let field = format!("other_specimens[{k}].experiment_ids[{j}]");
+                if out.iter().any(|(_, seen)| *seen == id) {
+                    return Err(Problem::field(
+                        field,
+                        format!("experiment {id} is listed twice"),
+                    ));
+                }
+                out.push((field, id));
+            }
+        }
+        if out.len() > MAX_REPLICATES {
+            return Err(Problem::field(
+                "other_specimens",
+                format!("at most {MAX_REPLICATES} curves in all, got {}", out.len()),
+            ));
+        }
+        Ok(out)
+    }
+
+    /// Which scene measured each curve of [`Self::experiments`]: 0 for the request's own,
+    /// k + 1 for `other_specimens[k]`'s.
+    pub fn curve_scenes(&self) -> Result<Vec<usize>, Problem> {
+        let own = self.own_experiments()?.len();
+        let mut out = vec![0; own];
+        for (k, other) in self.other_specimens.iter().enumerate() {
+            out.extend(std::iter::repeat_n(k + 1, other.experiment_ids.len()));
+        }
+        Ok(out)
+    }
+
+    /// Runs `scene` (the one pinned at submission) and keeps the example's name it replaces.
+    pub fn pin_scene(&mut self, scene: SceneRef) {
+        if let SceneRef::Example(name) = &self.scene {
+            self.scene_name = Some(name.clone());
+        }
+        self.scene = scene;
+    }
+
+    /// The scenes' names in results: the example's name, else the field.
+    fn scene_names(&self) -> Vec<String> {
+        let own = match (&self.scene_name, &self.scene) {
+            (Some(name), _) | (None, SceneRef::Example(name)) => name.clone(),
+            (None, SceneRef::Inline(_)) => "scene".into(),
+        };
+        let others = self.other_specimens.iter().enumerate().map(|(k, o)| {
+            o.name.clone().unwrap_or_else(|| match &o.scene {
+                SceneRef::Example(name) => name.clone(),
+                SceneRef::Inline(_) => format!("other_specimens[{k}]"),
+            })
+        });
+        std::iter::once(own).chain(others).collect()
+    }
+
+    /// Each other specimen's scene stored as it will run (an example's name replaced by its
+    /// JSON, the name kept in `name`), so the stored request says what ran.
+    pub fn pin_other_specimens(&mut self) -> Result<(), Problem> {
+        let names = self.scene_names();
+        for (other, name) in self
+            .other_specimens
+            .iter_mut()
+            .zip(names.into_iter().skip(1))
+        {
+            other.scene = SceneRef::Inline(other.scene.pinned()?);
+            other.name = Some(name);
+        }
+        Ok(())
+    }
+
+    /// The request's own curves: `experiment_id` or `experiment_ids`.
+    fn own_experiments(&self) -> Result<Vec<(String, i64)>, Problem> {
         match (self.experiment_id, self.experiment_ids.is_empty()) {
             (Some(id), true) => Ok(vec![("experiment_id".into(), id)]),
             (Some(_), false) => Err(Problem::field(
@@ -248,6 +359,20 @@ impl CalibrationRequest {
         let params = Param::parse_list(&self.fit.join(","))?;
         let space = Space::new(&scene, &params, &self.bounds)?;
         fracfit_calib::realisations::check(&scene, self.realisations)?;
+        let names = self.scene_names();
+        let mut scenes = vec![(names[0].clone(), scene.clone())];
+        for (k, (other, name)) in self.other_specimens.iter().zip(&names[1..]).enumerate() {
+            let field = format!("other_specimens[{k}].scene");
+            let set: Vec<String> = self.set.iter().chain(&other.set).cloned().collect();
+            let s = other
+                .scene
+                .resolve(&set, max_particles)
+                .map_err(|p| p.under(&format!("other_specimens[{k}]")))?;
+            space.admits(&s, &field)?;
+            fracfit_calib::realisations::check(&s, self.realisations)
+                .map_err(|e| Problem::field(&field, e.to_string()))?;
+            scenes.push((name.clone(), s));
+        }
         let config = FitOptions {
             solver: &self.solver,
             max_evals: self.max_evals,
@@ -261,6 +386,8 @@ impl CalibrationRequest {
         .config()?;
         Ok(CalibrationPlan {
             scene,
+            scenes,
+            curve_scenes: self.curve_scenes()?,
             space,
             config,
         })

@@ -292,3 +292,72 @@ async fn experiment_ids_fit_replicates_jointly_and_each_alone() {
     );
     service.stop().await;
 }
+
+/// A stored noise-free twin curve of bundled example `name` at R = 1.0 mm with 2.9 MPa and
+/// 420 J/m²; its id.
+async fn twin_experiment(app: &axum::Router, name: &str) -> i64 {
+    let text = String::from_utf8(example(&format!("{name}.json"))).expect("UTF-8");
+    let mut scene =
+        fracfit_specimen::Scene::parse(&text, &["packing.radius_mm=1.0".into()]).expect("scene");
+    scene.material.strength_mpa = 2.9;
+    scene.material.fracture_energy_j_m2 = 420.0;
+    let sim = fracfit_specimen::simulate::simulate(&scene, &mut |_| {}).expect("simulates");
+    let (cmod, force): (Vec<f64>, Vec<f64>) =
+        sim.summary.curve.iter().map(|p| (p[0], p[1])).unzip();
+    let r = post_json(
+        app,
+        &format!("/v1/experiments?name={name}-twin"),
+        json!({"cmod_mm": cmod, "force_n": force}),
+    )
+    .await;
+    assert_eq!(r.status, StatusCode::CREATED, "{}", r.text);
+    r.body["id"].as_i64().expect("id")
+}
+
+/// Specimens of one material through the API: a DC(T) curve and an SE(B) curve, the second
+/// in `other_specimens`; one strength and Gf for both, a fitted curve per scene, and the
+/// stored request keeps the beam's scene as it ran.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn other_specimens_share_the_fitted_parameters_across_scenes() {
+    let (service, app) = serve(1).await;
+    let dct = twin_experiment(&app, "dct_homogeneous").await;
+    let seb = twin_experiment(&app, "seb_asphalt").await;
+    let body = json!({
+        "experiment_id": dct, "scene": "dct_homogeneous", "set": ["packing.radius_mm=1.0"],
+        "other_specimens": [{"scene": "seb_asphalt", "experiment_ids": [seb]}],
+    });
+    let r = post_json(&app, "/v1/calibrations", body).await;
+    assert_eq!(r.status, StatusCode::ACCEPTED, "{}", r.text);
+    let uri = format!("/v1/calibrations/{}", r.body["id"]);
+    let job = wait_for(&app, &uri, |j| {
+        j["state"] != "queued" && j["state"] != "running"
+    })
+    .await;
+    assert_eq!(job["state"], "succeeded", "{job}");
+    let value = |key: &str| {
+        job["result"]["parameters"][key]["value"]
+            .as_f64()
+            .expect(key)
+    };
+    let errors = [
+        value("strength_mpa") / 2.9 - 1.0,
+        value("fracture_energy_j_m2") / 420.0 - 1.0,
+    ];
+    assert!(errors.iter().all(|e| e.abs() < 0.02), "{errors:?}");
+    let specimens = job["result"]["specimens"].as_array().expect("specimens");
+    let names: Vec<&str> = specimens
+        .iter()
+        .filter_map(|s| s["scene"].as_str())
+        .collect();
+    assert_eq!(names, ["dct_homogeneous", "seb_asphalt"]);
+    assert_eq!(specimens[1]["curves"], json!([1]));
+    assert!(
+        specimens[1]["curve_fit"]
+            .as_array()
+            .is_some_and(|c| c.len() > 20)
+    );
+    let other = &job["spec"]["other_specimens"][0];
+    assert!(other["scene"].is_object(), "pinned: {other}");
+    assert_eq!(other["name"], "seb_asphalt");
+    service.stop().await;
+}

@@ -300,6 +300,38 @@ async fn dashboard_uploads_calibrates_plots_and_cancels_in_a_real_browser() {
     );
     screenshot(&c, "job-replicates.png").await;
 
+    // Specimens of two scenes: the stored DC(T) curve and a beam's (a scaled copy stands in);
+    // the page draws each measured curve and each scene's fit, and lists the scenes.
+    let specimens = r#"
+        const auth = {"authorization": "Bearer " + localStorage.getItem("fracfit-token")};
+        const json = (url, body) => fetch(url, {method: "POST",
+            headers: Object.assign({"content-type": "application/json"}, auth),
+            body: JSON.stringify(body)}).then(r => r.json());
+        return fetch("/v1/experiments/1", {headers: auth}).then(r => r.json()).then(e =>
+            json("/v1/experiments?name=beam", {cmod_mm: e.curve.cmod_mm,
+                force_n: e.curve.force_n.map(f => 0.35 * f)})
+        ).then(b => json("/v1/calibrations", {experiment_id: 1, scene: "dct_homogeneous",
+            set: ["packing.radius_mm=1.5"], max_evals: 30,
+            other_specimens: [{scene: "seb_asphalt", set: ["packing.radius_mm=1.0"],
+                experiment_ids: [b.id]}]})).then(j => j.id || JSON.stringify(j));
+    "#;
+    let job = c
+        .execute(specimens, vec![])
+        .await
+        .expect("submit specimens");
+    let job = job.as_i64().unwrap_or_else(|| panic!("job id: {job}"));
+    open(&c, &format!("{base}/#/jobs/calibration/{job}")).await;
+    wait_text(&c, "#job-state", |t| t == "succeeded").await;
+    let row = wait_text(&c, "#specimens tr[data-specimen='1']", |t| {
+        t.contains("seb_asphalt")
+    })
+    .await;
+    assert!(row.chars().any(|c| c.is_ascii_digit()), "{row}");
+    let names = series_names(&c).await;
+    assert_eq!(names.len(), 4, "two measured curves, two fits: {names:?}");
+    assert_eq!(&names[2..], ["fit: dct_homogeneous", "fit: seb_asphalt"]);
+    screenshot(&c, "job-specimens.png").await;
+
     // Two long jobs through the API from the page; the second waits in the queue.
     let submit = r#"
         const body = JSON.stringify({experiment_id: 1, scene: "dct_homogeneous",

@@ -48,6 +48,11 @@ fn calibration_case(id: i64, extra: Value) -> Vec<u8> {
     body.to_string().into_bytes()
 }
 
+/// A calibration of experiment `id` on the DC(T) with one other specimen.
+fn other_specimen(id: i64, other: Value) -> Vec<u8> {
+    calibration_case(id, json!({ "other_specimens": [other] }))
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn malformed_requests_get_the_right_4xx_problem_and_change_nothing() {
     let limits = Limits {
@@ -226,6 +231,71 @@ async fn malformed_requests_get_the_right_4xx_problem_and_change_nothing() {
             ),
             422,
             Some("realisations"),
+        ),
+        // Other specimens: each with a curve, each curve once and stored, a scene that
+        // exists and takes the fitted parameters; a field under other_specimens[k].
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            other_specimen(id, json!({"scene": "seb_asphalt", "experiment_ids": []})),
+            422,
+            Some("other_specimens[0].experiment_ids"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            other_specimen(id, json!({"scene": "seb_asphalt", "experiment_ids": [id]})),
+            422,
+            Some("other_specimens[0].experiment_ids[0]"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            other_specimen(id, json!({"scene": "seb_asphalt", "experiment_ids": [999]})),
+            422,
+            Some("other_specimens[0].experiment_ids[0]"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            other_specimen(id, json!({"scene": "no_such_scene", "experiment_ids": [999]})),
+            422,
+            Some("other_specimens[0].scene"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            other_specimen(
+                id,
+                json!({"scene": "seb_asphalt", "experiment_ids": [999],
+                       "set": ["material.poisson_ratio=0.5"]}),
+            ),
+            422,
+            Some("other_specimens[0].scene.material.poisson_ratio"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            json!({"experiment_id": id, "scene": "dct_heterogeneous_case2",
+                   "fit": ["mastic.strength"],
+                   "other_specimens": [{"scene": "seb_asphalt", "experiment_ids": [999]}]})
+            .to_string(),
+            422,
+            Some("other_specimens[0].scene"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            other_specimen(id, json!({"scene": "seb_asphalt", "experiment_ids": [999], "x": 1})),
+            422,
+            Some("other_specimens[0].x"),
         ),
         // Replicates: exactly one of the two curve fields, each id once, each one stored.
         bad(

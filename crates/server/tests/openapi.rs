@@ -5,7 +5,7 @@
 use fracfit_calib::Param;
 use fracfit_calib::calibrate::Method;
 use fracfit_server::api::OPENAPI_YAML;
-use fracfit_server::specs::{CalibrationRequest, SimulationRequest};
+use fracfit_server::specs::{CalibrationRequest, OtherSpecimen, SimulationRequest};
 use serde_json::{Value, json};
 
 fn schema(name: &str) -> Value {
@@ -84,6 +84,14 @@ fn the_calibration_request_schema_matches_the_rust_type() {
     assert_eq!(
         ids["maxItems"].as_u64(),
         Some(fracfit_server::specs::MAX_REPLICATES as u64)
+    );
+}
+
+#[test]
+fn the_other_specimen_schema_matches_the_rust_type() {
+    check_against::<OtherSpecimen>(
+        "OtherSpecimen",
+        json!({"scene": "seb_asphalt", "experiment_ids": [2]}),
     );
 }
 

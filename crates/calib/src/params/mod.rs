@@ -199,6 +199,15 @@ impl Param {
         )
     }
 
+    /// Why `scene` cannot take this parameter, with the softening a ratio needs.
+    fn refusal(self, scene: &Scene) -> Option<String> {
+        if let Some(why) = self.refused_by(scene) {
+            return Some(why);
+        }
+        (self.is_ratio() && scene.material.softening != SofteningName::Bilinear)
+            .then(|| format!("{} needs material.softening = \"bilinear\"", self.key()))
+    }
+
     /// Default bounds about an initial guess: ×/÷ 4 for material values (×/÷ 3 for E), and
     /// (0.02, 0.98) for ratios.
     pub fn default_bounds(self, initial: f64) -> (f64, f64) {
@@ -265,14 +274,8 @@ impl Space {
         }
         let mut specs = Vec::new();
         for &param in params {
-            if let Some(why) = param.refused_by(scene) {
+            if let Some(why) = param.refusal(scene) {
                 return Err(CalibError::field("fit", why));
-            }
-            if param.is_ratio() && scene.material.softening != SofteningName::Bilinear {
-                return Err(CalibError::field(
-                    "fit",
-                    format!("{} needs material.softening = \"bilinear\"", param.key()),
-                ));
             }
             let o = overrides.get(param.key()).copied().unwrap_or_default();
             let initial = o.initial.unwrap_or_else(|| param.get(scene));
@@ -311,6 +314,15 @@ impl Space {
             specs.push(spec);
         }
         Ok(Self { specs })
+    }
+
+    /// Why another scene of the same fit (a second specimen) cannot take these parameters,
+    /// if it cannot: `field` names that scene in the error.
+    pub fn admits(&self, scene: &Scene, field: &str) -> Result<(), CalibError> {
+        match self.specs.iter().find_map(|s| s.param.refusal(scene)) {
+            Some(why) => Err(CalibError::field(field, why)),
+            None => Ok(()),
+        }
     }
 
     /// Number of parameters.

@@ -79,8 +79,9 @@ pub async fn submit_calibration(
     headers: HeaderMap,
     body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
 ) -> Result<Response, Problem> {
-    let request: CalibrationRequest = json_request(&app, &headers, body)?;
+    let mut request: CalibrationRequest = json_request(&app, &headers, body)?;
     request.plan(app.limits.max_particles)?;
+    request.pin_other_specimens()?;
     let experiments = request.experiments()?;
     for (field, id) in &experiments {
         if app.store.experiment(*id).await?.is_none() {

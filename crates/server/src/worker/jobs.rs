@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use std::time::Duration;
 
-use fracfit_calib::realisations::ForwardModel;
+use fracfit_calib::joint::FitModel;
 use fracfit_calib::{Calibrator, Control, MeasuredCurve, Progress, ProgressSink, Stop};
 use fracfit_specimen::simulate::{StepProgress, simulate};
 use fracfit_store::{Job, ProgressEvent, Store};
@@ -37,7 +37,13 @@ pub(super) fn calibration(store: &Store, handle: &Handle, job: &Job, hold: &Hold
             Err(why) => return Outcome::Failed(why),
         }
     }
-    let model = match ForwardModel::new(&plan.scene, request.realisations, &curves) {
+    let model = match FitModel::new(
+        &plan.scenes,
+        &plan.curve_scenes,
+        request.realisations,
+        &curves,
+        &plan.space,
+    ) {
         Ok(m) => m,
         Err(e) => return Outcome::Failed(e.to_string()),
     };
@@ -148,18 +154,18 @@ pub(super) fn simulation(store: &Store, handle: &Handle, job: &Job, hold: &Hold)
 
 /// A request whose scene can be replaced by the one pinned at submission.
 trait PinnedScene: serde::de::DeserializeOwned {
-    fn scene_mut(&mut self) -> &mut SceneRef;
+    fn pin(&mut self, scene: SceneRef);
 }
 
 impl PinnedScene for CalibrationRequest {
-    fn scene_mut(&mut self) -> &mut SceneRef {
-        &mut self.scene
+    fn pin(&mut self, scene: SceneRef) {
+        self.pin_scene(scene);
     }
 }
 
 impl PinnedScene for SimulationRequest {
-    fn scene_mut(&mut self) -> &mut SceneRef {
-        &mut self.scene
+    fn pin(&mut self, scene: SceneRef) {
+        self.scene = scene;
     }
 }
 
@@ -168,7 +174,7 @@ fn stored_request<T: PinnedScene>(store: &Store, handle: &Handle, job: &Job) -> 
     let mut request: T = serde_json::from_value(job.spec.clone())
         .map_err(|e| format!("stored request does not parse: {e}"))?;
     if let Some(scene) = stored_scene(store, handle, job)? {
-        *request.scene_mut() = scene;
+        request.pin(scene);
     }
     Ok(request)
 }
