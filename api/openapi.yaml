@@ -233,6 +233,7 @@ components:
           default: []
           description: "Further specimens of the same material (an SE(B) beside the DC(T)), each its own scene and curves; the fitted parameters are shared, each curve is compared with its own scene's run, and the result's specimens gives each scene's fitted curve. At most 16 curves in all."
           items: { $ref: '#/components/schemas/OtherSpecimen' }
+        per_scene: { type: array, items: { type: string }, default: [], description: "With other_specimens: parameters of fit free in each scene, one value per scene in the result (strength_mpa@0 for the request's own scene, @1 for the first other specimen's, …); the others are shared" }
     OtherSpecimen:
       type: object
       required: [scene, experiment_ids]

@@ -8,7 +8,7 @@ use std::sync::Arc;
 
 use fracfit_calib::curve::MeasuredCurve;
 use fracfit_calib::joint::Joint;
-use fracfit_calib::{CalibError, Param, SceneForward, SolverConfig, Space, calibrate};
+use fracfit_calib::{CalibError, Calibration, Param, SceneForward, SolverConfig, Space, calibrate};
 use fracfit_specimen::Scene;
 use fracfit_tests::{example_scene, noisy_twin};
 
@@ -39,6 +39,20 @@ fn space(scene: &Scene) -> Space {
     .expect("space")
 }
 
+/// The fit of curve k against scene k, all of `space` at once.
+fn joint_fit(scenes: &[(String, Scene)], curves: &[MeasuredCurve], space: Space) -> Calibration {
+    let order: Vec<usize> = (0..curves.len()).collect();
+    let joint = Joint::new(scenes, &order, 1, curves, &space).expect("joint model");
+    calibrate(
+        &joint,
+        space,
+        curves,
+        SolverConfig::default(),
+        Arc::new(|_| {}),
+    )
+    .expect("calibration runs")
+}
+
 fn pct(value: f64, truth: f64) -> f64 {
     100.0 * (value / truth - 1.0)
 }
@@ -55,15 +69,7 @@ fn a_dct_and_an_seb_of_one_material_recover_the_shared_strength_and_gf() {
     let scenes = [("dct".to_string(), dct()), ("seb".to_string(), seb())];
     let curves = [twin(&scenes[0].1, 31), twin(&scenes[1].1, 32)];
     let space = space(&scenes[0].1);
-    let joint = Joint::new(&scenes, &[0, 1], 1, &curves, &space).expect("joint model");
-    let r = calibrate(
-        &joint,
-        space,
-        &curves,
-        SolverConfig::default(),
-        Arc::new(|_| {}),
-    )
-    .expect("calibration runs");
+    let r = joint_fit(&scenes, &curves, space);
     let errors = [
         pct(r.parameters["strength_mpa"].value, STRENGTH_MPA),
         pct(r.parameters["fracture_energy_j_m2"].value, GF_J_M2),
@@ -116,18 +122,7 @@ fn the_joint_information_is_at_least_either_specimens_alone() {
         let id = r.identifiability.as_ref().expect("identifiability");
         id.eigenvalues.iter().copied().fold(f64::INFINITY, f64::min)
     };
-    let joint = {
-        let space = space(&scenes[0].1);
-        let model = Joint::new(&scenes, &[0, 1], 1, &curves, &space).expect("joint model");
-        calibrate(
-            &model,
-            space,
-            &curves,
-            SolverConfig::default(),
-            Arc::new(|_| {}),
-        )
-        .expect("joint fit")
-    };
+    let joint = joint_fit(&scenes, &curves, space(&scenes[0].1));
     for (k, (name, scene)) in scenes.iter().enumerate() {
         let own = std::slice::from_ref(&curves[k]);
         let forward = SceneForward::for_curves(scene, own);
@@ -146,6 +141,42 @@ fn the_joint_information_is_at_least_either_specimens_alone() {
         );
         assert!(smallest(&joint) >= 0.9 * smallest(&alone));
     }
+}
+
+#[test]
+fn two_temperatures_share_gf_and_each_fits_its_own_strength() {
+    // Warm: the bundled modulus, 2.6 MPa; cold: stiffer and stronger, 3.4 MPa; Gf 420 J/m²
+    // at both. Strength is free per scene, Gf shared.
+    let warm = dct();
+    let mut cold = dct();
+    cold.material.youngs_modulus_gpa = 20.0;
+    let curves = [
+        noisy_twin(&warm, 2.6, GF_J_M2, 61),
+        noisy_twin(&cold, 3.4, GF_J_M2, 62),
+    ];
+    let space = space(&warm)
+        .per_scene(&[Param::Strength], &[&warm, &cold], &Default::default())
+        .expect("per-scene space");
+    let scenes = [("warm".to_string(), warm), ("cold".to_string(), cold)];
+    let r = joint_fit(&scenes, &curves, space);
+    let errors = [
+        pct(r.parameters["strength_mpa@0"].value, 2.6),
+        pct(r.parameters["strength_mpa@1"].value, 3.4),
+        pct(r.parameters["fracture_energy_j_m2"].value, GF_J_M2),
+    ];
+    println!(
+        "two temperatures: strength {:.4} and {:.4} MPa, Gf {:.2} J/m² ({errors:+.2?} %); \
+         {} runs, {:.1} s; warnings {:?}",
+        r.parameters["strength_mpa@0"].value,
+        r.parameters["strength_mpa@1"].value,
+        r.parameters["fracture_energy_j_m2"].value,
+        r.evaluations,
+        r.wall_s,
+        r.warnings
+    );
+    assert!(errors.iter().all(|e| e.abs() <= 2.0), "{errors:?}");
+    assert!(r.converged, "{}", r.termination);
+    assert_eq!(r.parameters.len(), 3);
 }
 
 fn refused(result: Result<Joint, CalibError>) -> String {

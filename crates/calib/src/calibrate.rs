@@ -105,7 +105,7 @@ impl Calibrator<'_> {
         let mut space = self.space.clone();
         for s in &mut space.specs {
             let margin = 1e-6 * (s.upper - s.lower);
-            s.initial = joint.parameters[s.param.key()]
+            s.initial = joint.parameters[&s.key()]
                 .value
                 .clamp(s.lower + margin, s.upper - margin);
         }
@@ -323,7 +323,8 @@ impl Calibrator<'_> {
             uncertainty.as_ref(),
             &best.u,
         ));
-        let keys: Vec<&str> = self.space.specs.iter().map(|s| s.param.key()).collect();
+        let owned: Vec<String> = self.space.specs.iter().map(|s| s.key()).collect();
+        let keys: Vec<&str> = owned.iter().map(String::as_str).collect();
         let mut information = jac
             .as_ref()
             .and_then(|j| identifiability(j, &best.residuals, &dv_du, &values, &keys));
@@ -377,12 +378,7 @@ impl Calibrator<'_> {
         Ok(Calibration {
             parameters,
             correlation: Correlation {
-                parameters: self
-                    .space
-                    .specs
-                    .iter()
-                    .map(|s| s.param.key().to_string())
-                    .collect(),
+                parameters: self.space.specs.iter().map(|s| s.key()).collect(),
                 matrix: uncertainty.map(|u| u.correlation).unwrap_or_default(),
             },
             rms_error_pct_of_peak: figures.rms_pct,
@@ -487,7 +483,7 @@ impl Calibrator<'_> {
             .enumerate()
             .map(|(k, s)| {
                 (
-                    s.param.key().to_string(),
+                    s.key(),
                     Fitted {
                         value: values[k],
                         std_error: u.map(|u| u.std_error[k]),
@@ -531,7 +527,7 @@ fn better_point(result: &Calibration, space: &Space) -> Option<(String, Vec<f64>
     let values: Option<Vec<f64>> = space
         .specs
         .iter()
-        .map(|s| basin.parameters.get(s.param.key()).copied())
+        .map(|s| basin.parameters.get(&s.key()).copied())
         .collect();
     Some((key.clone(), space.unbounded(&values?)))
 }

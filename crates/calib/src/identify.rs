@@ -18,7 +18,7 @@ pub fn poorly_identified(
     at: &[f64],
 ) -> Vec<String> {
     let mut out = Vec::new();
-    let keys: Vec<&str> = space.specs.iter().map(|s| s.param.key()).collect();
+    let keys: Vec<String> = space.specs.iter().map(|s| s.key()).collect();
     if let Some(u) = u {
         for a in 0..keys.len() {
             for b in a + 1..keys.len() {

@@ -93,22 +93,28 @@ impl Joint {
     }
 }
 
+/// Scene `k`'s run at `u`: the shared parameters and its own copies (`Space::for_scene`).
+fn member_curve(m: &Member, k: usize, space: &Space, u: &[f64]) -> Result<Vec<[f64; 2]>, String> {
+    let (own, index) = space.for_scene(k);
+    let uk: Vec<f64> = index.iter().map(|&i| u[i]).collect();
+    m.model
+        .forward()
+        .curve(&own, &uk)
+        .map_err(|e| format!("{}: {e}", m.name))
+}
+
 impl Forward for Joint {
     /// The first scene's curve.
     fn curve(&self, space: &Space, u: &[f64]) -> Result<Vec<[f64; 2]>, String> {
         let first = self.members.first().ok_or("a joint model without scenes")?;
-        first.model.forward().curve(space, u)
+        member_curve(first, 0, space, u)
     }
 
     fn curves(&self, space: &Space, u: &[f64]) -> Result<Vec<Vec<[f64; 2]>>, String> {
         self.members
             .par_iter()
-            .map(|m| {
-                m.model
-                    .forward()
-                    .curve(space, u)
-                    .map_err(|e| format!("{}: {e}", m.name))
-            })
+            .enumerate()
+            .map(|(k, m)| member_curve(m, k, space, u))
             .collect()
     }
 

@@ -207,7 +207,7 @@ pub fn profile(
             .filter(|g| g.is_finite() && *g > 0.0)
             .unwrap_or(0.05);
         let sides = [walker.side(k, 1.0, t0), walker.side(k, -1.0, t0)];
-        let key = spec.param.key().to_string();
+        let key = spec.key();
         let mut basin = None;
         for (sign, side) in [(1.0, &sides[0]), (-1.0, &sides[1])] {
             if let (Ok(t), None) = (side, &basin) {

@@ -40,6 +40,10 @@ pub struct CalibrateArgs {
     /// heterogeneous scene also a phase's own, as phase.quantity (mastic.strength, …).
     #[arg(long, default_value = defaults::FIT)]
     pub fit: String,
+    /// With several `--scene`s: parameters (of `--fit`) free in each scene, one value per
+    /// scene (`strength_mpa@0`, `strength_mpa@1`, …); the others are shared.
+    #[arg(long, value_name = "PARAMS", default_value = "")]
+    pub per_scene: String,
     /// `nelder-mead` or `lm` (Levenberg–Marquardt).
     #[arg(long, default_value = defaults::SOLVER)]
     pub solver: String,
@@ -119,7 +123,16 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         .map(|path| load_curve(path, &options))
         .collect::<anyhow::Result<Vec<_>>>()?;
     let params = Param::parse_list(&args.fit)?;
-    let space = Space::new(scene, &params, &Default::default())?;
+    let own = match args.per_scene.trim() {
+        "" => Vec::new(),
+        list => Param::parse_field(list, "--per-scene")?,
+    };
+    let refs: Vec<&fracfit_specimen::Scene> = scenes.iter().map(|(_, s)| s).collect();
+    let space = Space::new(scene, &params, &Default::default())?.per_scene(
+        &own,
+        &refs,
+        &Default::default(),
+    )?;
     let config = FitOptions {
         solver: &args.solver,
         max_evals: args.max_evals,

@@ -125,6 +125,56 @@ fn calibrate_with_two_scenes_fits_one_material_and_reports_each_scene() {
         stderr.contains("scene[1]") && stderr.contains("needs a heterogeneous scene"),
         "{stderr}"
     );
+    // Strength free in each scene, Gf shared: both scenes are of the one truth here.
+    let (v, _) = fracfit_json(
+        &[
+            &["calibrate"],
+            &two[..],
+            &[
+                "--data",
+                &a,
+                "--data",
+                &b,
+                "--set",
+                TRUTH[0],
+                "--per-scene",
+                "strength",
+            ],
+            &["--json", "--quiet"],
+        ]
+        .concat(),
+    );
+    for key in ["strength_mpa@0", "strength_mpa@1"] {
+        let s = v["parameters"][key]["value"].as_f64().expect(key);
+        assert!((s / 2.9 - 1.0).abs() < 0.02, "{key} {s}");
+    }
+    assert!(
+        v["parameters"].get("strength_mpa").is_none(),
+        "{}",
+        v["parameters"]
+    );
+    // A parameter of each scene needs several scenes, and must be fitted.
+    let stderr = refused(&["--scene", &dct, "--data", &a, "--per-scene", "strength"]);
+    assert!(
+        stderr.contains("per_scene: needs several scenes"),
+        "{stderr}"
+    );
+    let stderr = refused(
+        &[
+            &two[..],
+            &["--data", &a, "--data", &b, "--per-scene", "youngs_modulus"],
+        ]
+        .concat(),
+    );
+    assert!(
+        stderr.contains("youngs_modulus_gpa is not a fitted parameter"),
+        "{stderr}"
+    );
+    let stderr = refused(&[&two[..], &["--data", &a, "--data", &b, "--per-scene", "x"]].concat());
+    assert!(
+        stderr.contains("--per-scene: unknown parameter 'x'"),
+        "{stderr}"
+    );
     for p in [a, b, plot_arg] {
         let _ = std::fs::remove_file(p);
     }

@@ -171,6 +171,10 @@ pub struct CalibrationRequest {
     /// each with its own scene and curves; the fitted parameters are shared by all.
     #[serde(default)]
     pub other_specimens: Vec<OtherSpecimen>,
+    /// With other specimens: parameters (of `fit`) free in each scene, one value per scene
+    /// (`strength_mpa@0` the request's own scene, `@1` the first other specimen's, …).
+    #[serde(default)]
+    pub per_scene: Vec<String>,
     /// The example `scene` named before the worker replaced it by the scene pinned at
     /// submission (results still call it by that name).
     #[serde(skip)]
@@ -357,7 +361,7 @@ impl CalibrationRequest {
         self.experiments()?;
         let scene = self.scene.resolve(&self.set, max_particles)?;
         let params = Param::parse_list(&self.fit.join(","))?;
-        let space = Space::new(&scene, &params, &self.bounds)?;
+        let shared = Space::new(&scene, &params, &self.bounds)?;
         fracfit_calib::realisations::check(&scene, self.realisations)?;
         let names = self.scene_names();
         let mut scenes = vec![(names[0].clone(), scene.clone())];
@@ -368,7 +372,7 @@ impl CalibrationRequest {
                 .scene
                 .resolve(&set, max_particles)
                 .map_err(|p| p.under(&format!("other_specimens[{k}]")))?;
-            space.admits(&s, &field)?;
+            shared.admits(&s, &field)?;
             fracfit_calib::realisations::check(&s, self.realisations)
                 .map_err(|e| Problem::field(&field, e.to_string()))?;
             scenes.push((name.clone(), s));
@@ -384,6 +388,12 @@ impl CalibrationRequest {
             gf_weight: self.gf_weight,
         }
         .config()?;
+        let own = match self.per_scene.is_empty() {
+            true => Vec::new(),
+            false => Param::parse_field(&self.per_scene.join(","), "per_scene")?,
+        };
+        let refs: Vec<&Scene> = scenes.iter().map(|(_, s)| s).collect();
+        let space = shared.per_scene(&own, &refs, &self.bounds)?;
         Ok(CalibrationPlan {
             scene,
             scenes,

@@ -255,14 +255,7 @@ async fn experiment_ids_fit_replicates_jointly_and_each_alone() {
     let mut body = coarse_calibration(base);
     body.as_object_mut().map(|b| b.remove("experiment_id"));
     body["experiment_ids"] = json!(ids);
-    let r = post_json(&app, "/v1/calibrations", body).await;
-    assert_eq!(r.status, StatusCode::ACCEPTED, "{}", r.text);
-    let uri = format!("/v1/calibrations/{}", r.body["id"]);
-    let job = wait_for(&app, &uri, |j| {
-        j["state"] != "queued" && j["state"] != "running"
-    })
-    .await;
-    assert_eq!(job["state"], "succeeded", "{job}");
+    let job = calibrated(&app, body).await;
     assert_eq!(job["experiment_id"].as_i64(), Some(base));
     let rep = &job["result"]["replicates"];
     let curves = rep["curves"].as_array().expect("replicate curves");
@@ -326,14 +319,7 @@ async fn other_specimens_share_the_fitted_parameters_across_scenes() {
         "experiment_id": dct, "scene": "dct_homogeneous", "set": ["packing.radius_mm=1.0"],
         "other_specimens": [{"scene": "seb_asphalt", "experiment_ids": [seb]}],
     });
-    let r = post_json(&app, "/v1/calibrations", body).await;
-    assert_eq!(r.status, StatusCode::ACCEPTED, "{}", r.text);
-    let uri = format!("/v1/calibrations/{}", r.body["id"]);
-    let job = wait_for(&app, &uri, |j| {
-        j["state"] != "queued" && j["state"] != "running"
-    })
-    .await;
-    assert_eq!(job["state"], "succeeded", "{job}");
+    let job = calibrated(&app, body).await;
     let value = |key: &str| {
         job["result"]["parameters"][key]["value"]
             .as_f64()
@@ -359,5 +345,28 @@ async fn other_specimens_share_the_fitted_parameters_across_scenes() {
     let other = &job["spec"]["other_specimens"][0];
     assert!(other["scene"].is_object(), "pinned: {other}");
     assert_eq!(other["name"], "seb_asphalt");
+    // The strength free in each scene (both of one truth here), Gf shared.
+    let mut body = job["spec"].clone();
+    body["per_scene"] = json!(["strength"]);
+    let job = calibrated(&app, body).await;
+    for key in ["strength_mpa@0", "strength_mpa@1"] {
+        let s = job["result"]["parameters"][key]["value"]
+            .as_f64()
+            .expect(key);
+        assert!((s / 2.9 - 1.0).abs() < 0.02, "{key} {s}");
+    }
     service.stop().await;
+}
+
+/// Submits calibration `body`, which must be accepted and succeed: the finished job.
+async fn calibrated(app: &axum::Router, body: serde_json::Value) -> serde_json::Value {
+    let r = post_json(app, "/v1/calibrations", body).await;
+    assert_eq!(r.status, StatusCode::ACCEPTED, "{}", r.text);
+    let uri = format!("/v1/calibrations/{}", r.body["id"]);
+    let job = wait_for(app, &uri, |j| {
+        j["state"] != "queued" && j["state"] != "running"
+    })
+    .await;
+    assert_eq!(job["state"], "succeeded", "{job}");
+    job
 }

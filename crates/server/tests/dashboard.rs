@@ -300,8 +300,9 @@ async fn dashboard_uploads_calibrates_plots_and_cancels_in_a_real_browser() {
     );
     screenshot(&c, "job-replicates.png").await;
 
-    // Specimens of two scenes: the stored DC(T) curve and a beam's (a scaled copy stands in);
-    // the page draws each measured curve and each scene's fit, and lists the scenes.
+    // Specimens of two scenes: the stored DC(T) curve and a beam's (a scaled copy stands in),
+    // the strength each scene's own; the page draws each measured curve and each scene's
+    // fit, and lists the scenes and both strengths.
     let specimens = r#"
         const auth = {"authorization": "Bearer " + localStorage.getItem("fracfit-token")};
         const json = (url, body) => fetch(url, {method: "POST",
@@ -311,7 +312,7 @@ async fn dashboard_uploads_calibrates_plots_and_cancels_in_a_real_browser() {
             json("/v1/experiments?name=beam", {cmod_mm: e.curve.cmod_mm,
                 force_n: e.curve.force_n.map(f => 0.35 * f)})
         ).then(b => json("/v1/calibrations", {experiment_id: 1, scene: "dct_homogeneous",
-            set: ["packing.radius_mm=1.5"], max_evals: 30,
+            set: ["packing.radius_mm=1.5"], max_evals: 30, per_scene: ["strength"],
             other_specimens: [{scene: "seb_asphalt", set: ["packing.radius_mm=1.0"],
                 experiment_ids: [b.id]}]})).then(j => j.id || JSON.stringify(j));
     "#;
@@ -330,6 +331,12 @@ async fn dashboard_uploads_calibrates_plots_and_cancels_in_a_real_browser() {
     let names = series_names(&c).await;
     assert_eq!(names.len(), 4, "two measured curves, two fits: {names:?}");
     assert_eq!(&names[2..], ["fit: dct_homogeneous", "fit: seb_asphalt"]);
+    // The strength is each scene's own: one row per scene, in MPa.
+    let own = text_of(&c, "#params tr[data-param='strength_mpa@1']").await;
+    assert!(
+        own.contains("tensile strength (scene 2)") && own.contains("MPa"),
+        "{own}"
+    );
     screenshot(&c, "job-specimens.png").await;
 
     // Two long jobs through the API from the page; the second waits in the queue.

@@ -297,6 +297,39 @@ async fn malformed_requests_get_the_right_4xx_problem_and_change_nothing() {
             422,
             Some("other_specimens[0].x"),
         ),
+        // A parameter of each scene: with other specimens only, a known name, a fitted one.
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            calibration_case(id, json!({"per_scene": ["strength"]})),
+            422,
+            Some("per_scene"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            calibration_case(
+                id,
+                json!({"per_scene": ["no_such"],
+                       "other_specimens": [{"scene": "seb_asphalt", "experiment_ids": [999]}]}),
+            ),
+            422,
+            Some("per_scene"),
+        ),
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            calibration_case(
+                id,
+                json!({"per_scene": ["youngs_modulus"],
+                       "other_specimens": [{"scene": "seb_asphalt", "experiment_ids": [999]}]}),
+            ),
+            422,
+            Some("per_scene"),
+        ),
         // Replicates: exactly one of the two curve fields, each id once, each one stored.
         bad(
             post.clone(),

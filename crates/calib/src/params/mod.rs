@@ -9,6 +9,7 @@ use fracfit_specimen::scene::{Scene, SofteningName};
 
 use crate::CalibError;
 
+mod per_scene;
 mod phase;
 
 use phase::{PHASE_KEYS, parse_phase};
@@ -99,6 +100,15 @@ impl Param {
             }
         }
         Ok(out)
+    }
+
+    /// [`Param::parse_list`] for another request field than `fit` (`per_scene`): its errors
+    /// name that field.
+    pub fn parse_field(text: &str, field: &str) -> Result<Vec<Self>, CalibError> {
+        Self::parse_list(text).map_err(|e| match e {
+            CalibError::Field { reason, .. } => CalibError::field(field, reason),
+            other => other,
+        })
     }
 
     /// Whether the parameter is a ratio in (0, 1) (linear transform) or a positive value.
@@ -232,6 +242,19 @@ pub struct ParamSpec {
     pub lower: f64,
     /// Upper bound.
     pub upper: f64,
+    /// In a fit of several scenes, the one scene this copy is for; `None`: shared by all.
+    #[serde(default)]
+    pub scene: Option<usize>,
+}
+
+impl ParamSpec {
+    /// The key in results: the parameter's, with `@k` for scene k's own copy.
+    pub fn key(&self) -> String {
+        match self.scene {
+            Some(k) => format!("{}@{k}", self.param.key()),
+            None => self.param.key().to_string(),
+        }
+    }
 }
 
 /// Bounds or an initial guess stated by the caller for one parameter.
@@ -285,6 +308,7 @@ impl Space {
                 initial,
                 lower: o.lower.unwrap_or(lo),
                 upper: o.upper.unwrap_or(hi),
+                scene: None,
             };
             let field = format!("bounds.{}", param.key());
             if !(spec.lower.is_finite() && spec.upper.is_finite() && spec.lower < spec.upper) {
@@ -411,7 +435,7 @@ impl Space {
         self.specs
             .iter()
             .zip(self.values(u))
-            .map(|(s, v)| (s.param.key().to_string(), v))
+            .map(|(s, v)| (s.key(), v))
             .collect()
     }
 
