@@ -24,6 +24,7 @@ paths:
       parameters:
         - { name: name, in: query, schema: { type: string } }
         - { name: force_unit, in: query, schema: { type: string, enum: [N, kN] }, description: Force unit when the header does not state it }
+        - { name: specimen, in: query, schema: { type: string, enum: [dct, seb] }, description: "The specimen the curve was measured on, when the file does not state it (a preamble line such as 'Specimen type: DC(T)', a JSON curve's specimen); a calibration refuses a curve whose scene is of another type" }
         - { name: column, in: query, schema: { type: string }, description: "Force column: auto, mean, or a header name" }
       requestBody:
         required: true

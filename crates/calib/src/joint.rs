@@ -5,9 +5,10 @@
 use rayon::prelude::*;
 
 use fracfit_specimen::Scene;
+use fracfit_specimen::scene::SpecimenSpec;
 
 use crate::CalibError;
-use crate::curve::MeasuredCurve;
+use crate::curve::{MeasuredCurve, SpecimenKind};
 use crate::forward::{Forward, RunInfo};
 use crate::params::Space;
 use crate::realisations::ForwardModel;
@@ -147,6 +148,9 @@ impl FitModel {
         curves: &[MeasuredCurve],
         space: &Space,
     ) -> Result<Self, CalibError> {
+        if let Some((k, why)) = specimen_mismatch(curves, curve_scene, scenes) {
+            return Err(CalibError::field(format!("data[{k}]"), why));
+        }
         match scenes {
             [(_, scene)] if curve_scene.iter().all(|&s| s == 0) => {
                 ForwardModel::new(scene, realisations, curves).map(Self::One)
@@ -170,4 +174,36 @@ impl FitModel {
             Self::Joint(j) => j.last_run(),
         }
     }
+}
+
+/// The first curve measured on another specimen type than its scene's (as its file or its
+/// upload states), with why: `(curve index, reason)`.
+pub fn specimen_mismatch(
+    curves: &[MeasuredCurve],
+    curve_scene: &[usize],
+    scenes: &[(String, Scene)],
+) -> Option<(usize, String)> {
+    curves
+        .iter()
+        .zip(curve_scene)
+        .enumerate()
+        .find_map(|(k, (c, &s))| {
+            let stated = c.source.specimen?;
+            let (name, scene) = scenes.get(s)?;
+            let kind = match scene.specimen {
+                SpecimenSpec::Dct(_) => SpecimenKind::Dct,
+                SpecimenSpec::Seb(_) => SpecimenKind::Seb,
+            };
+            (stated != kind).then(|| {
+                (
+                    k,
+                    format!(
+                        "was measured on a {} specimen (as its file or upload states) but its \
+                     scene {name} is a {}; give it with a scene of its own specimen",
+                        stated.as_str(),
+                        kind.as_str()
+                    ),
+                )
+            })
+        })
 }

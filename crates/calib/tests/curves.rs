@@ -87,6 +87,31 @@ fn cases() -> Vec<Case> {
     let default = ReadOptions::default;
     let mut out = vec![
         Case {
+            name: "a preamble line states the specimen type",
+            text: file(
+                "Specimen: 12-3A\nSpecimen type: SE(B)\n",
+                "CMOD (mm),Force (kN)",
+                60,
+                comma,
+            ),
+            options: default(),
+            expect: Expect::Loads(3500.0, |c| {
+                c.source.specimen == Some(fracfit_calib::curve::SpecimenKind::Seb)
+            }),
+        },
+        Case {
+            name: "no preamble, no specimen type",
+            text: plain.clone(),
+            options: default(),
+            expect: Expect::Loads(3500.0, |c| c.source.specimen.is_none()),
+        },
+        Case {
+            name: "a JSON curve's specimen that is none",
+            text: r#"{"cmod_mm": [0, 0.1], "force_n": [0, 1], "specimen": "disk"}"#.into(),
+            options: default(),
+            expect: Expect::Fails(None, Some("specimen"), "not a specimen type"),
+        },
+        Case {
             name: "comma, kN from the header",
             text: plain.clone(),
             options: default(),

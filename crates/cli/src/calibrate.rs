@@ -9,7 +9,7 @@ use std::sync::Arc;
 use anyhow::Context;
 use clap::Args;
 use fracfit_calib::defaults;
-use fracfit_calib::joint::FitModel;
+use fracfit_calib::joint::{FitModel, specimen_mismatch};
 use fracfit_calib::replicates::ReplicateReport;
 use fracfit_calib::report::SpecimenFit;
 use fracfit_calib::uncertainty::{Identifiability, combination};
@@ -148,6 +148,9 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         for (path, curve) in args.data.iter().zip(&measured) {
             describe(path, curve);
         }
+    }
+    if let Some((k, why)) = specimen_mismatch(&measured, &curve_scene, &scenes) {
+        anyhow::bail!("--data {}: {why}", args.data[k].display());
     }
     let model = FitModel::new(&scenes, &curve_scene, args.realisations, &measured, &space)?;
     let quiet = args.quiet;

@@ -175,7 +175,20 @@ fn calibrate_with_two_scenes_fits_one_material_and_reports_each_scene() {
         stderr.contains("--per-scene: unknown parameter 'x'"),
         "{stderr}"
     );
-    for p in [a, b, plot_arg] {
+    // The beam's curve, its file saying so, given as a replicate of the DC(T): refused.
+    let said = std::env::temp_dir().join(format!("fracfit-joint-said-{}.json", std::process::id()));
+    let mut text: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&b).expect("read")).expect("JSON");
+    text["specimen"] = "SE(B)".into();
+    std::fs::write(&said, text.to_string()).expect("write");
+    let said = said.display().to_string();
+    let stderr = refused(&["--scene", &dct, "--data", &a, "--data", &said]);
+    assert!(
+        stderr.contains(&format!("--data {said}: was measured on a seb specimen"))
+            && stderr.contains("is a dct"),
+        "{stderr}"
+    );
+    for p in [a, b, plot_arg, said] {
         let _ = std::fs::remove_file(p);
     }
 }

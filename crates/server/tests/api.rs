@@ -287,7 +287,7 @@ async fn experiment_ids_fit_replicates_jointly_and_each_alone() {
 }
 
 /// A stored noise-free twin curve of bundled example `name` at R = 1.0 mm with 2.9 MPa and
-/// 420 J/m²; its id.
+/// 420 J/m², uploaded as measured on that specimen (the name's first three letters); its id.
 async fn twin_experiment(app: &axum::Router, name: &str) -> i64 {
     let text = String::from_utf8(example(&format!("{name}.json"))).expect("UTF-8");
     let mut scene =
@@ -299,7 +299,7 @@ async fn twin_experiment(app: &axum::Router, name: &str) -> i64 {
         sim.summary.curve.iter().map(|p| (p[0], p[1])).unzip();
     let r = post_json(
         app,
-        &format!("/v1/experiments?name={name}-twin"),
+        &format!("/v1/experiments?name={name}-twin&specimen={}", &name[..3]),
         json!({"cmod_mm": cmod, "force_n": force}),
     )
     .await;

@@ -68,6 +68,22 @@ async fn malformed_requests_get_the_right_4xx_problem_and_change_nothing() {
     )
     .await;
     let sim = done.body["id"].as_i64().expect("id");
+    // The stored curve again (scaled, so another experiment), said to be a beam's.
+    let stored = get(&app, &format!("/v1/experiments/{id}")).await.body;
+    let half: Vec<f64> = stored["curve"]["force_n"]
+        .as_array()
+        .expect("forces")
+        .iter()
+        .filter_map(|f| f.as_f64().map(|f| 0.5 * f))
+        .collect();
+    let beam_curve = json!({"cmod_mm": stored["curve"]["cmod_mm"], "force_n": half});
+    let beam = post_json(&app, "/v1/experiments?specimen=seb", beam_curve.clone()).await;
+    assert_eq!(
+        beam.body["summary"]["source"]["specimen"], "seb",
+        "{}",
+        beam.text
+    );
+    let beam = beam.body["id"].as_i64().expect("id");
     wait_for(
         &app,
         &format!("/v1/simulations/{sim}"),
@@ -296,6 +312,37 @@ async fn malformed_requests_get_the_right_4xx_problem_and_change_nothing() {
             other_specimen(id, json!({"scene": "seb_asphalt", "experiment_ids": [999], "x": 1})),
             422,
             Some("other_specimens[0].x"),
+        ),
+        // A beam's curve as a replicate of the DC(T), without its scene: refused naming it.
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            json!({"experiment_ids": [id, beam], "scene": "dct_homogeneous"}).to_string(),
+            422,
+            Some("experiment_ids[1]"),
+        ),
+        // A specimen type that is none, and one the file contradicts.
+        bad(
+            post.clone(),
+            "/v1/experiments?specimen=disk",
+            "application/json",
+            beam_curve.to_string(),
+            422,
+            Some("specimen"),
+        ),
+        bad(
+            post.clone(),
+            "/v1/experiments?specimen=dct",
+            "application/json",
+            {
+                let mut c = beam_curve.clone();
+                c["specimen"] = json!("seb");
+                c["force_n"] = json!(half.iter().map(|f| 0.9 * f).collect::<Vec<f64>>());
+                c.to_string()
+            },
+            422,
+            Some("specimen"),
         ),
         // A parameter of each scene: with other specimens only, a known name, a fitted one.
         bad(

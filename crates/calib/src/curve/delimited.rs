@@ -4,6 +4,8 @@
 
 use csv::{ReaderBuilder, StringRecord};
 
+use super::SpecimenKind;
+
 use super::clean::clean;
 use super::{ColumnChoice, CurveError, CurveSource, MeasuredCurve, ReadOptions, Rows};
 
@@ -304,6 +306,9 @@ pub(super) fn read_csv(text: &str, options: &ReadOptions) -> Result<MeasuredCurv
             .unit
             .clone()
             .unwrap_or_else(|| "mm".into()),
+        specimen: lines[..header_at]
+            .iter()
+            .find_map(|l| SpecimenKind::of_preamble(l)),
         ..CurveSource::default()
     };
     let scale = match (header_unit, options.force_unit) {

@@ -3,7 +3,7 @@
 use serde::Deserialize;
 
 use super::clean::clean;
-use super::{CurveError, CurveSource, MeasuredCurve, Rows};
+use super::{CurveError, CurveSource, MeasuredCurve, Rows, SpecimenKind};
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -13,11 +13,23 @@ struct JsonCurve {
     force_n: Option<Vec<Option<f64>>>,
     #[serde(default)]
     force_kn: Option<Vec<Option<f64>>>,
+    #[serde(default)]
+    specimen: Option<String>,
 }
 
 pub(super) fn read_json(text: &str) -> Result<MeasuredCurve, CurveError> {
     let json: JsonCurve = serde_json::from_str(text)
         .map_err(|e| CurveError::new(Some(e.line()), None, format!("not a curve object: {e}")))?;
+    let specimen = match json.specimen.as_deref() {
+        None => None,
+        Some(t) => Some(SpecimenKind::parse(t).ok_or_else(|| {
+            CurveError::new(
+                None,
+                Some("specimen"),
+                format!("'{t}' is not a specimen type (dct or seb)"),
+            )
+        })?),
+    };
     let (name, force, scale) = match (json.force_n, json.force_kn) {
         (Some(f), None) => ("force_n", f, 1.0),
         (None, Some(f)) => ("force_kn", f, 1e3),
@@ -67,6 +79,7 @@ pub(super) fn read_json(text: &str) -> Result<MeasuredCurve, CurveError> {
             force_columns: vec![name.into()],
             force_unit: format!("{} (field name)", if scale == 1.0 { "N" } else { "kN" }),
             cmod_unit: "mm".into(),
+            specimen,
             ..CurveSource::default()
         },
     )

@@ -7,6 +7,9 @@
 mod clean;
 mod delimited;
 mod json;
+mod specimen;
+
+pub use specimen::SpecimenKind;
 
 use fracfit_specimen::simulate::area;
 use serde::{Deserialize, Serialize};
@@ -137,6 +140,10 @@ pub struct CurveSource {
     pub seating_force_n: f64,
     /// CMOD added so the initial loading line passes through the origin, mm.
     pub cmod_shift_mm: f64,
+    /// The specimen the file says it was measured on (a JSON `specimen`, a preamble line
+    /// such as `Specimen type: DC(T)`), or the uploader stated; `None` when nobody said.
+    #[serde(default)]
+    pub specimen: Option<SpecimenKind>,
     /// Things the caller should know.
     pub warnings: Vec<String>,
 }

@@ -4,6 +4,7 @@ use axum::Json;
 use axum::extract::{FromRequest, Multipart, Path, Query, Request, State};
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
+use fracfit_calib::curve::SpecimenKind;
 use fracfit_calib::{ColumnChoice, ForceUnit, MeasuredCurve, ReadOptions};
 use fracfit_store::{NewExperiment, rfc3339};
 use serde::Deserialize;
@@ -29,6 +30,7 @@ pub struct UploadQuery {
     name: Option<String>,
     force_unit: Option<String>,
     column: Option<String>,
+    specimen: Option<String>,
 }
 
 /// `POST /v1/experiments`: a CSV (`text/csv`, multipart `file`) or JSON curve.
@@ -64,7 +66,24 @@ pub async fn upload_experiment(
             .map(ColumnChoice::parse)
             .unwrap_or_default(),
     };
-    let curve = MeasuredCurve::read(&text, &options)?;
+    let mut curve = MeasuredCurve::read(&text, &options)?;
+    if let Some(stated) = q.specimen.as_deref() {
+        let kind = SpecimenKind::parse(stated)
+            .ok_or_else(|| Problem::field("specimen", format!("'{stated}' is not dct or seb")))?;
+        match curve.source.specimen {
+            Some(found) if found != kind => {
+                return Err(Problem::field(
+                    "specimen",
+                    format!(
+                        "the file states a {} specimen, not {}",
+                        found.as_str(),
+                        kind.as_str()
+                    ),
+                ));
+            }
+            _ => curve.source.specimen = Some(kind),
+        }
+    }
     if curve.cmod_mm.len() > app.limits.max_points {
         return Err(Problem::field(
             "body",

@@ -4,6 +4,8 @@ use axum::Json;
 use axum::extract::{Path, Query, State};
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
+use fracfit_calib::MeasuredCurve;
+use fracfit_calib::joint::specimen_mismatch;
 use fracfit_specimen::error::json_error_field;
 use fracfit_store::{Job, JobKind, JobQuery, JobState, NewJob, Store};
 use serde::Serialize;
@@ -80,16 +82,25 @@ pub async fn submit_calibration(
     body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
 ) -> Result<Response, Problem> {
     let mut request: CalibrationRequest = json_request(&app, &headers, body)?;
-    request.plan(app.limits.max_particles)?;
+    let plan = request.plan(app.limits.max_particles)?;
     request.pin_other_specimens()?;
     let experiments = request.experiments()?;
+    let mut curves = Vec::with_capacity(experiments.len());
     for (field, id) in &experiments {
-        if app.store.experiment(*id).await?.is_none() {
+        let Some(e) = app.store.experiment(*id).await? else {
             return Err(Problem::field(
                 field.as_str(),
                 format!("experiment {id} does not exist"),
             ));
-        }
+        };
+        curves.push(serde_json::from_value::<MeasuredCurve>(e.curve).map_err(Problem::internal)?);
+    }
+    if let Some((k, why)) = specimen_mismatch(&curves, &plan.curve_scenes, &plan.scenes) {
+        let (field, id) = &experiments[k];
+        return Err(Problem::field(
+            field.as_str(),
+            format!("experiment {id} {why}"),
+        ));
     }
     let scene = request.scene.pinned()?;
     // The job's experiment column holds the first curve; the request lists them all.
