@@ -96,6 +96,10 @@ impl Walker<'_, '_> {
     /// change to undo): δ = −(J_oᵀJ_o)⁻¹ J_oᵀ rhs.
     fn step_others(&self, k: usize, rhs: &[f64]) -> Vec<f64> {
         let others: Vec<usize> = (0..self.space.len()).filter(|&o| o != k).collect();
+        if others.is_empty() {
+            // One parameter: nothing else to re-optimise (nalgebra's LU of a 0×0 panics).
+            return vec![0.0; self.space.len()];
+        }
         let n = rhs.len();
         let j = DMatrix::<f64>::from_fn(n, others.len(), |i, c| self.at.jac[others[c]][i]);
         let b = j.transpose() * DVector::from_column_slice(rhs);

@@ -98,6 +98,53 @@ const FINE: Analytic = Analytic {
     delay: None,
 };
 
+/// The analytic curve with Gf held at 450 J/m²: a model of the strength alone.
+struct StrengthOnly;
+
+impl Forward for StrengthOnly {
+    fn curve(&self, space: &Space, u: &[f64]) -> Result<Vec<[f64; 2]>, String> {
+        Ok(analytic_curve(space.values(u)[0], 450.0))
+    }
+}
+
+/// Regression: a fit of one parameter (`--fit strength`) panicked in its profile, where the
+/// Gauss–Newton step of the other parameters took an LU of a 0×0 matrix.
+#[test]
+fn regression_a_one_parameter_fit_panicked_in_the_profile() {
+    let mut rng = Rng::new(3);
+    let exact = analytic_curve(2.5, 450.0);
+    let target = MeasuredCurve::from_points(
+        exact.iter().map(|p| p[0]).collect(),
+        exact
+            .iter()
+            .map(|p| p[1] * (1.0 + 0.02 * rng.normal()))
+            .collect(),
+    )
+    .expect("loads");
+    let space =
+        Space::new(&Scene::default(), &[Param::Strength], &Default::default()).expect("space");
+    for method in [Method::Lm, Method::NelderMead] {
+        let r = Calibrator {
+            forward: &StrengthOnly,
+            space: space.clone(),
+            measured: std::slice::from_ref(&target),
+            replicate: None,
+            config: config(method),
+        }
+        .run(&Control::new(200, None), quiet())
+        .expect("a one-parameter fit");
+        let s = r.parameters["strength_mpa"].value;
+        assert!((s / 2.5 - 1.0).abs() < 5e-3, "{method:?}: {s}");
+        let profile = r
+            .identifiability
+            .as_ref()
+            .and_then(|i| i.profile.as_ref())
+            .expect("a profile");
+        let [lo, hi] = profile.interval["strength_mpa"].expect("bounded");
+        assert!(lo < s && s < hi, "{method:?}: {lo} – {hi} about {s}");
+    }
+}
+
 #[test]
 fn both_solvers_recover_an_analytic_curve() {
     let target = measured(2.5, 450.0);

@@ -289,9 +289,14 @@ async fn experiment_ids_fit_replicates_jointly_and_each_alone() {
 /// A stored noise-free twin curve of bundled example `name` at R = 1.0 mm with 2.9 MPa and
 /// 420 J/m², uploaded as measured on that specimen (the name's first three letters); its id.
 async fn twin_experiment(app: &axum::Router, name: &str) -> i64 {
+    twin_with(app, name, &["packing.radius_mm=1.0"]).await
+}
+
+/// As [`twin_experiment`], with the scene overrides `set`.
+async fn twin_with(app: &axum::Router, name: &str, set: &[&str]) -> i64 {
     let text = String::from_utf8(example(&format!("{name}.json"))).expect("UTF-8");
-    let mut scene =
-        fracfit_specimen::Scene::parse(&text, &["packing.radius_mm=1.0".into()]).expect("scene");
+    let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+    let mut scene = fracfit_specimen::Scene::parse(&text, &set).expect("scene");
     scene.material.strength_mpa = 2.9;
     scene.material.fracture_energy_j_m2 = 420.0;
     let sim = fracfit_specimen::simulate::simulate(&scene, &mut |_| {}).expect("simulates");
@@ -369,4 +374,40 @@ async fn calibrated(app: &axum::Router, body: serde_json::Value) -> serde_json::
     .await;
     assert_eq!(job["state"], "succeeded", "{job}");
     job
+}
+
+/// Microstructure realisations through the API: two draws of case 2 per forward run (a short,
+/// budgeted fit of the strength scale), and the result's band of their spread.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn realisations_fit_the_mean_of_two_draws_and_report_their_band() {
+    let (service, app) = serve(1).await;
+    let coarse = [
+        "packing.radius_mm=1.5",
+        "loading.max_cmod_mm=0.5",
+        "solver.tolerance=1e-3",
+    ];
+    let id = twin_with(&app, "dct_heterogeneous_case2", &coarse).await;
+    let job = calibrated(
+        &app,
+        json!({"experiment_id": id, "scene": "dct_heterogeneous_case2", "set": coarse,
+               "fit": ["strength"], "realisations": 2, "max_evals": 3, "time_budget_s": 30}),
+    )
+    .await;
+    let band = &job["result"]["realisations"];
+    assert_eq!(band["realisations"], 2, "{band}");
+    assert_eq!(band["seeds"], json!([1, 2]));
+    assert_eq!(band["peak_force_n"].as_array().map(Vec::len), Some(2));
+    let curve = band["curve"].as_array().expect("band curve");
+    assert!(curve.len() > 20, "{band}");
+    // Each point: CMOD, mean, lower, upper; the band holds the mean.
+    for p in curve {
+        let v: Vec<f64> = p
+            .as_array()
+            .expect("a point")
+            .iter()
+            .filter_map(|x| x.as_f64())
+            .collect();
+        assert!(v[2] <= v[1] && v[1] <= v[3], "{p}");
+    }
+    service.stop().await;
 }

@@ -94,11 +94,20 @@ async fn severe_console_entries(c: &Client) -> Vec<Value> {
         .unwrap_or_default()
 }
 
+/// The text of the element `css` selects, or "" when there is none.
 async fn text_of(c: &Client, css: &str) -> String {
-    match c.find(Locator::Css(css)).await {
-        Ok(e) => e.text().await.unwrap_or_default(),
-        Err(_) => String::new(),
+    // The job page re-renders its tables every second: an element found just before that is
+    // stale when its text is read, so it is found again (the CI of cffbe87 read "" so).
+    for _ in 0..20 {
+        let Ok(e) = c.find(Locator::Css(css)).await else {
+            return String::new();
+        };
+        match e.text().await {
+            Ok(t) => return t,
+            Err(_) => tokio::time::sleep(Duration::from_millis(25)).await,
+        }
     }
+    panic!("{css}: its text could not be read in 20 tries");
 }
 
 /// Waits until the element's text satisfies `ok` (or 120 s).
