@@ -53,6 +53,15 @@ fn joint_fit(scenes: &[(String, Scene)], curves: &[MeasuredCurve], space: Space)
     .expect("calibration runs")
 }
 
+/// Each parameter's profile-likelihood interval, for the note.
+fn print_intervals(r: &Calibration) {
+    if let Some(p) = r.identifiability.as_ref().and_then(|i| i.profile.as_ref()) {
+        for (key, interval) in &p.interval {
+            println!("  {key}: profile interval {interval:?}");
+        }
+    }
+}
+
 fn pct(value: f64, truth: f64) -> f64 {
     100.0 * (value / truth - 1.0)
 }
@@ -85,6 +94,7 @@ fn a_dct_and_an_seb_of_one_material_recover_the_shared_strength_and_gf() {
         r.wall_s,
         r.warnings
     );
+    print_intervals(&r);
     assert!(errors.iter().all(|e| e.abs() <= 2.0), "{errors:?}");
     assert!(r.converged, "{}", r.termination);
     assert!(r.replicates.is_none(), "two scenes are not replicates");
@@ -174,6 +184,7 @@ fn two_temperatures_share_gf_and_each_fits_its_own_strength() {
         r.wall_s,
         r.warnings
     );
+    print_intervals(&r);
     assert!(errors.iter().all(|e| e.abs() <= 2.0), "{errors:?}");
     assert!(r.converged, "{}", r.termination);
     assert_eq!(r.parameters.len(), 3);

@@ -21,7 +21,9 @@
 //! - [`linear`]: sparse assembly and the direct linear static solve;
 //! - [`quasi_static`]: CMOD-controlled nonlinear equilibrium with energy bookkeeping;
 //! - [`reduced`]: the same problem condensed onto its nonlinear elements: all of them, or
-//!   (lazily) only those that load, for a crack path not known in advance.
+//!   (lazily) only those that load, for a crack path not known in advance;
+//! - [`viscoelastic`]: a Prony-series bulk law and its exact recursive time update (not yet
+//!   used by the bonds).
 
 pub mod anderson;
 pub mod bond_law;
@@ -40,6 +42,7 @@ pub mod model;
 pub mod quasi_static;
 pub mod reduced;
 pub mod rng;
+pub mod viscoelastic;
 
 pub use constraints::{Constraints, Dof};
 pub use elastic::{ElasticProperties, Plane, SpringStiffness};
