@@ -4,7 +4,8 @@
 //! Stages, one module each: [`system`] (forces and the iteration matrix), [`iteration`] (one
 //! step by a bordered secant iteration), [`FullLevel`] (that iteration on every DOF),
 //! [`path_following`] (what a step holds fixed, and the machine's curve of a traced path),
-//! and this driver (adaptive steps, energy, stop) over any [`Level`].
+//! and this driver (adaptive steps, energy, stop) over any [`Level`], whose state between
+//! steps and each stage of a step are `stepper`'s.
 //!
 //! Energy at every step: the external work W = ∫P dΔ (trapezoidal, P the load on the load
 //! group and Δ its displacement) must equal the stored elastic energy plus the energy
@@ -14,6 +15,7 @@ mod drive;
 mod full;
 pub mod iteration;
 pub mod path_following;
+mod stepper;
 pub mod system;
 
 pub use drive::{

@@ -1,0 +1,466 @@
+//! The driver's state between steps ([`Stepper`]): the committed track, the records, the
+//! step size and whether CMOD control or path following holds the step; each stage of a
+//! step (its control, a cut, the checks that retake it, its commit) is one method.
+
+use super::drive::{Level, LevelInput, LevelOutput};
+use super::path_following::{self, Control};
+use super::{Failure, Progress, Record, Run, Settings, StopReason};
+use crate::element::{Element, ElementState};
+use crate::error::DemError;
+
+/// Where a step ended.
+#[derive(Debug, Clone, Copy)]
+struct Point {
+    cmod_m: f64,
+    load_point_m: f64,
+}
+
+/// State carried between steps.
+struct Track {
+    x: Vec<f64>,
+    load_n: f64,
+    dx: Vec<f64>,
+    dp: f64,
+    last_step_m: f64,
+    /// Slope of the last accepted step (N/m), none before the first.
+    slope: Option<f64>,
+    states: Vec<ElementState>,
+    /// The states the last accepted step started from.
+    before: Vec<ElementState>,
+}
+
+/// How the steps are controlled.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Mode {
+    /// CMOD control.
+    Cmod,
+    /// Local arc length, since CMOD control failed past `held_m`; back to CMOD control with
+    /// steps of `cmod_step_m` once the CMOD passes `held_m` again.
+    Following { held_m: f64, cmod_step_m: f64 },
+}
+
+/// CMOD step cuts in a row before a step goes over to path following (a factor of 256).
+const CUTS_BEFORE_FOLLOWING: usize = 8;
+
+/// Largest growth of the relative energy imbalance in one damaging step before it is retaken
+/// smaller (–). At 2·10⁻³ a brittle DC(T) (10 MPa, 20 J/m²) took its small snap-backs as CMOD
+/// steps, each 10⁻³ out, and ended 1.1 % out of balance.
+const MAX_STEP_IMBALANCE: f64 = 5e-4;
+
+/// Goes over to path following from the committed state, if any bond softens there: the
+/// mode (CMOD control failed past `held_m`) and the first step of the summed opening.
+fn start_following(
+    elements: &[Element],
+    track: &mut Track,
+    settings: &Settings,
+    held_m: f64,
+) -> Option<(Mode, f64)> {
+    let bonds = path_following::followed_bonds(elements, &track.before, &track.states);
+    if bonds.is_empty() {
+        return None;
+    }
+    let mode = Mode::Following {
+        held_m,
+        cmod_step_m: track.last_step_m,
+    };
+    track.forget_direction();
+    let first = path_following::first_opening_step_m(elements, &bonds).max(settings.min_step_m);
+    Some((mode, first))
+}
+
+impl Track {
+    /// Drops the predictor's direction (after a change of control, whose steps have other
+    /// units): the next step starts from the last converged state.
+    fn forget_direction(&mut self) {
+        self.dx.iter_mut().for_each(|d| *d = 0.0);
+        self.dp = 0.0;
+        self.slope = None;
+    }
+}
+
+/// The driver between steps: the committed track, the records, the step size and control.
+pub(super) struct Stepper<'a> {
+    elements: &'a [Element],
+    settings: &'a Settings,
+    track: Track,
+    records: Vec<Record>,
+    /// The next step (m of CMOD, or of summed opening when following).
+    h: f64,
+    total_iterations: usize,
+    peak_n: f64,
+    failures: Vec<Failure>,
+    mode: Mode,
+    /// Step cuts in a row.
+    cuts: usize,
+    followed_steps: usize,
+}
+
+impl<'a> Stepper<'a> {
+    pub(super) fn new(n: usize, elements: &'a [Element], settings: &'a Settings) -> Self {
+        Self {
+            elements,
+            settings,
+            track: Track {
+                x: vec![0.0; n],
+                load_n: 0.0,
+                dx: vec![0.0; n],
+                dp: 0.0,
+                last_step_m: settings.initial_step_m,
+                slope: None,
+                states: elements.iter().map(Element::initial_state).collect(),
+                before: elements.iter().map(Element::initial_state).collect(),
+            },
+            records: vec![Record::default()],
+            h: settings.initial_step_m,
+            total_iterations: 0,
+            peak_n: 0.0,
+            failures: Vec::new(),
+            mode: Mode::Cmod,
+            cuts: 0,
+            followed_steps: 0,
+        }
+    }
+
+    fn last(&self) -> Record {
+        self.records[self.records.len() - 1]
+    }
+
+    /// The stop of a run that reached its CMOD or its step cap.
+    pub(super) fn limit_reached(&self) -> Option<StopReason> {
+        if self.last().cmod_m >= self.settings.max_cmod_m * (1.0 - 1e-12) {
+            Some(StopReason::MaxCmod)
+        } else if self.records.len() > self.settings.max_steps {
+            Some(StopReason::MaxSteps)
+        } else {
+            None
+        }
+    }
+
+    /// What the next step holds and its size; `None` when path following found nothing
+    /// softening and handed back to CMOD control (try again).
+    pub(super) fn control(&mut self, level: &dyn Level) -> Option<(Control, f64)> {
+        let last = self.last();
+        match self.mode {
+            Mode::Cmod => {
+                let step = self.h.min(self.settings.max_cmod_m - last.cmod_m);
+                let target_m = last.cmod_m + step;
+                Some((Control::Cmod { target_m }, step))
+            }
+            Mode::Following { cmod_step_m, .. } => {
+                let t = &self.track;
+                let bonds = path_following::followed_bonds(self.elements, &t.before, &t.states);
+                if bonds.is_empty() {
+                    // Nothing softens any more: the rest is CMOD control's again.
+                    self.mode = Mode::Cmod;
+                    self.h = cmod_step_m;
+                    self.track.forget_direction();
+                    return None;
+                }
+                let target_m = level.opening_m(&self.track.x, &bonds) + self.h;
+                Some((Control::Opening { bonds, target_m }, self.h))
+            }
+        }
+    }
+
+    /// The step's input: the state and load extrapolated along the last step.
+    pub(super) fn input(&self, control: Control, step: f64) -> LevelInput<'_> {
+        let t = &self.track;
+        let ratio = step / t.last_step_m;
+        LevelInput {
+            control,
+            z: t.x.iter().zip(&t.dx).map(|(x, d)| x + ratio * d).collect(),
+            load_n: t.load_n + ratio * t.dp,
+            committed: &t.states,
+            tolerance_n: self.settings.tolerance_n,
+            max_iterations: self.settings.max_iterations,
+        }
+    }
+
+    /// Goes over to path following after a long run of cuts under CMOD control, if a bond
+    /// softens; whether it did.
+    fn try_following(&mut self, cutting_long: bool) -> bool {
+        if self.mode != Mode::Cmod || !cutting_long {
+            return false;
+        }
+        let held_m = self.last().cmod_m;
+        match start_following(self.elements, &mut self.track, self.settings, held_m) {
+            Some((mode, first)) => {
+                (self.mode, self.h, self.cuts) = (mode, first, 0);
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// A step that did not converge: half the step, path following after enough cuts, or
+    /// the typed error once the step is below the smallest.
+    pub(super) fn cut(
+        &mut self,
+        level: &mut dyn Level,
+        step: f64,
+        residual_n: f64,
+        element: Option<usize>,
+    ) -> Result<(), DemError> {
+        self.h *= 0.5;
+        self.cuts += 1;
+        level.set_stale(true);
+        let cutting_long = self.h < self.settings.min_step_m || self.cuts >= CUTS_BEFORE_FOLLOWING;
+        if self.try_following(cutting_long) {
+            return Ok(());
+        }
+        if self.h < self.settings.min_step_m {
+            let cmod = self.last().cmod_m;
+            let cmod_m = if self.mode == Mode::Cmod {
+                cmod + step
+            } else {
+                cmod
+            };
+            return Err(DemError::NoConvergence {
+                step: self.records.len(),
+                cmod_mm: 1e3 * cmod_m,
+                residual_n,
+                following: self.mode != Mode::Cmod,
+                element,
+            });
+        }
+        Ok(())
+    }
+
+    /// Takes a converged step, or retakes it smaller (a burst of failures, an energy account
+    /// that jumped); the stop when the force has fallen to the stop force.
+    pub(super) fn try_accept(
+        &mut self,
+        level: &mut dyn Level,
+        out: LevelOutput,
+        step: f64,
+        progress: &mut dyn FnMut(&Progress),
+    ) -> Result<Option<StopReason>, DemError> {
+        let last = self.last();
+        let cmod_m = match self.mode {
+            Mode::Cmod => last.cmod_m + step,
+            Mode::Following { .. } => out.cmod_m,
+        };
+        // A sudden drop of force (a brittle burst of bond failures) is retaken in smaller
+        // steps, so the curve and the work integral follow it.
+        let drop_n = self.track.load_n - out.load_n;
+        let settings = self.settings;
+        if drop_n > 2.0 * settings.max_force_change * self.peak_n
+            && step > 4.0 * settings.min_step_m
+        {
+            self.h = 0.5 * step;
+            return Ok(None);
+        }
+        self.total_iterations += out.iterations;
+        // A step that needed many iterations refactors before the next one.
+        let easy = level.easy_iterations();
+        level.set_stale(out.iterations > easy);
+        // With no force on it the load body has lost contact and its position means nothing.
+        let load_point_m = if out.load_n > 0.0 {
+            out.load_point_m
+        } else {
+            last.load_point_m
+        };
+        let at = Point {
+            cmod_m,
+            load_point_m,
+        };
+        let record = commit(self.elements, &out, &last, at);
+        if self.retaken_for_imbalance(&record, step) {
+            return Ok(None);
+        }
+        self.cuts = 0;
+        level.committed(&out);
+        collect_failures(
+            self.elements,
+            (&self.track.states, &out.states),
+            &record,
+            &mut self.failures,
+            self.records.len(),
+        );
+        if let Some(dof) = out.z.iter().position(|v| !v.is_finite()) {
+            return Err(DemError::NonFinite { dof });
+        }
+        self.advance(out, step, easy, cmod_m);
+        Ok(self.report(record, progress))
+    }
+
+    /// Whether a damaging step whose work and energies disagree is retaken smaller. It jumped
+    /// over a softening path (the last hinge bonds failing at once with no force left; or,
+    /// before the peak, a weak material passing its elastic limit within the first step,
+    /// whose chord then missed 14 % of the work); under CMOD control it may also have jumped
+    /// at one CMOD from one branch to another (a snap-back taken as a step): cut it, and
+    /// follow the path where cuts do not help.
+    fn retaken_for_imbalance(&mut self, record: &Record, step: f64) -> bool {
+        let last = self.last();
+        let damaged = record.force_n < self.peak_n || record.dissipated_j > last.dissipated_j;
+        let grew = damaged
+            && record.energy_balance_error() > last.energy_balance_error() + MAX_STEP_IMBALANCE;
+        if !grew {
+            return false;
+        }
+        self.h = 0.5 * step;
+        self.cuts += 1;
+        self.try_following(self.cuts >= CUTS_BEFORE_FOLLOWING)
+            || step > 4.0 * self.settings.min_step_m
+    }
+
+    /// Commits an accepted step to the track and sizes the next one (and hands path
+    /// following back to CMOD control past the point where CMOD control failed).
+    fn advance(&mut self, out: LevelOutput, step: f64, easy: usize, cmod_m: f64) {
+        let last_cmod_m = self.last().cmod_m;
+        let t = &mut self.track;
+        t.dx = out.z.iter().zip(&t.x).map(|(a, b)| a - b).collect();
+        t.dp = out.load_n - t.load_n;
+        let slope = t.dp / step;
+        let curvature = t
+            .slope
+            .map(|s| (slope - s).abs() / (0.5 * (step + t.last_step_m)));
+        t.slope = Some(slope);
+        t.x = out.z;
+        t.load_n = out.load_n;
+        t.last_step_m = step;
+        t.before = std::mem::replace(&mut t.states, out.states);
+        let dp = t.dp.abs();
+        self.peak_n = self.peak_n.max(out.load_n);
+        let settings = self.settings;
+        self.h = next_step(settings, step, (out.iterations, easy), dp, self.peak_n);
+        match self.mode {
+            Mode::Cmod => {
+                if let Some(k) = curvature.filter(|k| *k > 0.0 && settings.max_curve_error > 0.0) {
+                    // A parabola of curvature κ lies κh²/8 off its chord over a step h.
+                    let curved = (8.0 * settings.max_curve_error * self.peak_n / k).sqrt();
+                    self.h = self.h.min(curved.max(0.25 * step)).max(settings.min_step_m);
+                }
+            }
+            Mode::Following {
+                held_m,
+                cmod_step_m,
+            } => {
+                self.followed_steps += 1;
+                // The slope in opening is not one in CMOD.
+                self.track.slope = None;
+                if cmod_m > held_m && cmod_m > last_cmod_m {
+                    self.mode = Mode::Cmod;
+                    self.h = cmod_step_m;
+                    self.track.forget_direction();
+                }
+            }
+        }
+    }
+
+    /// Records an accepted step and says how far the run is; the stop at the stop force.
+    fn report(
+        &mut self,
+        record: Record,
+        progress: &mut dyn FnMut(&Progress),
+    ) -> Option<StopReason> {
+        self.records.push(record);
+        let settings = self.settings;
+        let past_peak = self.peak_n > settings.stop_force_n && record.force_n < self.peak_n;
+        let fraction = if past_peak {
+            let f = (self.peak_n - record.force_n) / (self.peak_n - settings.stop_force_n);
+            f.max(record.cmod_m / settings.max_cmod_m)
+        } else {
+            record.cmod_m / settings.max_cmod_m
+        };
+        progress(&Progress {
+            step: self.records.len() - 1,
+            fraction: fraction.clamp(0.0, 1.0),
+            record,
+        });
+        (past_peak && record.force_n < settings.stop_force_n).then_some(StopReason::StopForce)
+    }
+
+    pub(super) fn finish(self, level: &dyn Level, stop: StopReason) -> Run {
+        let (_, snap_backs) = path_following::machine_records(&self.records);
+        Run {
+            displacement: level
+                .displacement(&self.track.x, self.track.load_n)
+                .unwrap_or_default(),
+            records: self.records,
+            iterations: self.total_iterations,
+            factorisations: level.factorisations(),
+            stop,
+            states: self.track.states,
+            unknowns: level.unknowns(),
+            failures: self.failures,
+            snap_backs,
+            followed_steps: self.followed_steps,
+        }
+    }
+}
+
+/// Appends the elements that failed between the committed states `before` and `after`.
+fn collect_failures(
+    elements: &[Element],
+    (before, after): (&[ElementState], &[ElementState]),
+    record: &Record,
+    out: &mut Vec<Failure>,
+    step: usize,
+) {
+    for (k, (e, (b, a))) in elements.iter().zip(before.iter().zip(after)).enumerate() {
+        if e.is_failed(a) && !e.is_failed(b) {
+            let shear_share = match a {
+                ElementState::Cohesive(s) => s.shear_share_at_failure,
+                ElementState::Contact(_) => 0.0,
+            };
+            out.push(Failure {
+                element: k,
+                step,
+                cmod_m: record.cmod_m,
+                force_n: record.force_n,
+                shear_share,
+            });
+        }
+    }
+}
+
+fn commit(elements: &[Element], out: &LevelOutput, last: &Record, at: Point) -> Record {
+    let Point {
+        cmod_m,
+        load_point_m,
+    } = at;
+    let states = &out.states;
+    let mut dissipated_j = 0.0;
+    let mut friction_j = 0.0;
+    let mut failed_bonds = 0;
+    for (e, s) in elements.iter().zip(states) {
+        dissipated_j += e.dissipated_j(s);
+        friction_j += Element::friction_j(s);
+        failed_bonds += usize::from(e.is_failed(s));
+    }
+    let work = 0.5 * (last.force_n + out.load_n) * (load_point_m - last.load_point_m);
+    Record {
+        cmod_m,
+        force_n: out.load_n,
+        load_point_m,
+        external_work_j: last.external_work_j + work,
+        stored_j: out.stored_j,
+        dissipated_j,
+        friction_j,
+        failed_bonds,
+        iterations: out.iterations,
+    }
+}
+
+/// The next CMOD step after one of `iterations`, where `easy` iterations count as easy.
+fn next_step(
+    settings: &Settings,
+    step: f64,
+    (iterations, easy): (usize, usize),
+    dp: f64,
+    peak_n: f64,
+) -> f64 {
+    let mut factor: f64 = if iterations <= easy {
+        1.5
+    } else if iterations <= easy + 9 {
+        1.0
+    } else {
+        0.6
+    };
+    let allowed = settings.max_force_change * peak_n;
+    if dp > 0.0 && allowed > 0.0 {
+        factor = factor.min(allowed / dp);
+    }
+    (step * factor.clamp(0.25, 2.0)).clamp(settings.min_step_m, settings.max_step_m)
+}
