@@ -53,12 +53,17 @@ fn joint_fit(scenes: &[(String, Scene)], curves: &[MeasuredCurve], space: Space)
     .expect("calibration runs")
 }
 
-/// Each parameter's profile-likelihood interval, for the note.
-fn print_intervals(r: &Calibration) {
-    if let Some(p) = r.identifiability.as_ref().and_then(|i| i.profile.as_ref()) {
-        for (key, interval) in &p.interval {
-            println!("  {key}: profile interval {interval:?}");
-        }
+/// A fit's values against their truths (`errors`, %), runs, time, warnings and profile
+/// intervals, for the note.
+fn print_fit(label: &str, r: &Calibration, errors: &[f64]) {
+    println!(
+        "{label}: {} runs, {:.1} s; errors {errors:+.2?} %; warnings {:?}",
+        r.evaluations, r.wall_s, r.warnings
+    );
+    let intervals = r.identifiability.as_ref().and_then(|i| i.profile.as_ref());
+    for (key, p) in &r.parameters {
+        let interval = intervals.and_then(|i| i.interval.get(key).copied().flatten());
+        println!("  {key}: {:.4}, profile interval {interval:?}", p.value);
     }
 }
 
@@ -83,18 +88,7 @@ fn a_dct_and_an_seb_of_one_material_recover_the_shared_strength_and_gf() {
         pct(r.parameters["strength_mpa"].value, STRENGTH_MPA),
         pct(r.parameters["fracture_energy_j_m2"].value, GF_J_M2),
     ];
-    println!(
-        "joint DC(T) + SE(B): strength {:.4} MPa ({:+.2} %), Gf {:.2} J/m² ({:+.2} %); \
-         {} runs, {:.1} s; warnings {:?}",
-        r.parameters["strength_mpa"].value,
-        errors[0],
-        r.parameters["fracture_energy_j_m2"].value,
-        errors[1],
-        r.evaluations,
-        r.wall_s,
-        r.warnings
-    );
-    print_intervals(&r);
+    print_fit("joint DC(T) + SE(B)", &r, &errors);
     assert!(errors.iter().all(|e| e.abs() <= 2.0), "{errors:?}");
     assert!(r.converged, "{}", r.termination);
     assert!(r.replicates.is_none(), "two scenes are not replicates");
@@ -174,17 +168,7 @@ fn two_temperatures_share_gf_and_each_fits_its_own_strength() {
         pct(r.parameters["strength_mpa@1"].value, 3.4),
         pct(r.parameters["fracture_energy_j_m2"].value, GF_J_M2),
     ];
-    println!(
-        "two temperatures: strength {:.4} and {:.4} MPa, Gf {:.2} J/m² ({errors:+.2?} %); \
-         {} runs, {:.1} s; warnings {:?}",
-        r.parameters["strength_mpa@0"].value,
-        r.parameters["strength_mpa@1"].value,
-        r.parameters["fracture_energy_j_m2"].value,
-        r.evaluations,
-        r.wall_s,
-        r.warnings
-    );
-    print_intervals(&r);
+    print_fit("two temperatures", &r, &errors);
     assert!(errors.iter().all(|e| e.abs() <= 2.0), "{errors:?}");
     assert!(r.converged, "{}", r.termination);
     assert_eq!(r.parameters.len(), 3);

@@ -223,9 +223,8 @@ fn default_points() -> usize {
 /// What a validated calibration request turns into.
 #[derive(Debug, Clone)]
 pub struct CalibrationPlan {
-    /// The scene (initial guess).
-    pub scene: Scene,
-    /// Every scene with its name: `scene` first, then the other specimens'.
+    /// Every scene with its name: the request's own first (its values are the initial
+    /// guess), then the other specimens'.
     pub scenes: Vec<(String, Scene)>,
     /// For each measured curve (in [`CalibrationRequest::experiments`]' order), its scene.
     pub curve_scenes: Vec<usize>,
@@ -364,7 +363,7 @@ impl CalibrationRequest {
         let shared = Space::new(&scene, &params, &self.bounds)?;
         fracfit_calib::realisations::check(&scene, self.realisations)?;
         let names = self.scene_names();
-        let mut scenes = vec![(names[0].clone(), scene.clone())];
+        let mut scenes = vec![(names[0].clone(), scene)];
         for (k, (other, name)) in self.other_specimens.iter().zip(&names[1..]).enumerate() {
             let field = format!("other_specimens[{k}].scene");
             let set: Vec<String> = self.set.iter().chain(&other.set).cloned().collect();
@@ -395,7 +394,6 @@ impl CalibrationRequest {
         let refs: Vec<&Scene> = scenes.iter().map(|(_, s)| s).collect();
         let space = shared.per_scene(&own, &refs, &self.bounds)?;
         Ok(CalibrationPlan {
-            scene,
             scenes,
             curve_scenes: self.curve_scenes()?,
             space,

@@ -3,55 +3,12 @@
 
 mod common;
 
-use axum::http::{Method, StatusCode, header};
+use axum::http::Method;
 use fracfit_server::api::Limits;
-use serde_json::{Value, json};
+use serde_json::json;
 
+use common::refusals::{bad, calibration_case, refused_unchanged};
 use common::*;
-
-/// One malformed request and what it must get.
-struct Bad {
-    method: Method,
-    uri: String,
-    content_type: &'static str,
-    body: Vec<u8>,
-    status: StatusCode,
-    /// The field the problem must name (`errors[0].field`), if any.
-    field: Option<&'static str>,
-}
-
-fn bad(
-    method: Method,
-    uri: &str,
-    content_type: &'static str,
-    body: impl Into<Vec<u8>>,
-    status: u16,
-    field: Option<&'static str>,
-) -> Bad {
-    Bad {
-        method,
-        uri: uri.to_string(),
-        content_type,
-        body: body.into(),
-        status: StatusCode::from_u16(status).expect("status"),
-        field,
-    }
-}
-
-fn calibration_case(id: i64, extra: Value) -> Vec<u8> {
-    let mut body = json!({"experiment_id": id, "scene": "dct_homogeneous"});
-    if let (Some(b), Some(e)) = (body.as_object_mut(), extra.as_object()) {
-        for (k, v) in e {
-            b.insert(k.clone(), v.clone());
-        }
-    }
-    body.to_string().into_bytes()
-}
-
-/// A calibration of experiment `id` on the DC(T) with one other specimen.
-fn other_specimen(id: i64, other: Value) -> Vec<u8> {
-    calibration_case(id, json!({ "other_specimens": [other] }))
-}
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn malformed_requests_get_the_right_4xx_problem_and_change_nothing() {
@@ -68,22 +25,6 @@ async fn malformed_requests_get_the_right_4xx_problem_and_change_nothing() {
     )
     .await;
     let sim = done.body["id"].as_i64().expect("id");
-    // The stored curve again (scaled, so another experiment), said to be a beam's.
-    let stored = get(&app, &format!("/v1/experiments/{id}")).await.body;
-    let half: Vec<f64> = stored["curve"]["force_n"]
-        .as_array()
-        .expect("forces")
-        .iter()
-        .filter_map(|f| f.as_f64().map(|f| 0.5 * f))
-        .collect();
-    let beam_curve = json!({"cmod_mm": stored["curve"]["cmod_mm"], "force_n": half});
-    let beam = post_json(&app, "/v1/experiments?specimen=seb", beam_curve.clone()).await;
-    assert_eq!(
-        beam.body["summary"]["source"]["specimen"], "seb",
-        "{}",
-        beam.text
-    );
-    let beam = beam.body["id"].as_i64().expect("id");
     wait_for(
         &app,
         &format!("/v1/simulations/{sim}"),
@@ -247,135 +188,6 @@ async fn malformed_requests_get_the_right_4xx_problem_and_change_nothing() {
             ),
             422,
             Some("realisations"),
-        ),
-        // Other specimens: each with a curve, each curve once and stored, a scene that
-        // exists and takes the fitted parameters; a field under other_specimens[k].
-        bad(
-            post.clone(),
-            cal,
-            "application/json",
-            other_specimen(id, json!({"scene": "seb_asphalt", "experiment_ids": []})),
-            422,
-            Some("other_specimens[0].experiment_ids"),
-        ),
-        bad(
-            post.clone(),
-            cal,
-            "application/json",
-            other_specimen(id, json!({"scene": "seb_asphalt", "experiment_ids": [id]})),
-            422,
-            Some("other_specimens[0].experiment_ids[0]"),
-        ),
-        bad(
-            post.clone(),
-            cal,
-            "application/json",
-            other_specimen(id, json!({"scene": "seb_asphalt", "experiment_ids": [999]})),
-            422,
-            Some("other_specimens[0].experiment_ids[0]"),
-        ),
-        bad(
-            post.clone(),
-            cal,
-            "application/json",
-            other_specimen(id, json!({"scene": "no_such_scene", "experiment_ids": [999]})),
-            422,
-            Some("other_specimens[0].scene"),
-        ),
-        bad(
-            post.clone(),
-            cal,
-            "application/json",
-            other_specimen(
-                id,
-                json!({"scene": "seb_asphalt", "experiment_ids": [999],
-                       "set": ["material.poisson_ratio=0.5"]}),
-            ),
-            422,
-            Some("other_specimens[0].scene.material.poisson_ratio"),
-        ),
-        bad(
-            post.clone(),
-            cal,
-            "application/json",
-            json!({"experiment_id": id, "scene": "dct_heterogeneous_case2",
-                   "fit": ["mastic.strength"],
-                   "other_specimens": [{"scene": "seb_asphalt", "experiment_ids": [999]}]})
-            .to_string(),
-            422,
-            Some("other_specimens[0].scene"),
-        ),
-        bad(
-            post.clone(),
-            cal,
-            "application/json",
-            other_specimen(id, json!({"scene": "seb_asphalt", "experiment_ids": [999], "x": 1})),
-            422,
-            Some("other_specimens[0].x"),
-        ),
-        // A beam's curve as a replicate of the DC(T), without its scene: refused naming it.
-        bad(
-            post.clone(),
-            cal,
-            "application/json",
-            json!({"experiment_ids": [id, beam], "scene": "dct_homogeneous"}).to_string(),
-            422,
-            Some("experiment_ids[1]"),
-        ),
-        // A specimen type that is none, and one the file contradicts.
-        bad(
-            post.clone(),
-            "/v1/experiments?specimen=disk",
-            "application/json",
-            beam_curve.to_string(),
-            422,
-            Some("specimen"),
-        ),
-        bad(
-            post.clone(),
-            "/v1/experiments?specimen=dct",
-            "application/json",
-            {
-                let mut c = beam_curve.clone();
-                c["specimen"] = json!("seb");
-                c["force_n"] = json!(half.iter().map(|f| 0.9 * f).collect::<Vec<f64>>());
-                c.to_string()
-            },
-            422,
-            Some("specimen"),
-        ),
-        // A parameter of each scene: with other specimens only, a known name, a fitted one.
-        bad(
-            post.clone(),
-            cal,
-            "application/json",
-            calibration_case(id, json!({"per_scene": ["strength"]})),
-            422,
-            Some("per_scene"),
-        ),
-        bad(
-            post.clone(),
-            cal,
-            "application/json",
-            calibration_case(
-                id,
-                json!({"per_scene": ["no_such"],
-                       "other_specimens": [{"scene": "seb_asphalt", "experiment_ids": [999]}]}),
-            ),
-            422,
-            Some("per_scene"),
-        ),
-        bad(
-            post.clone(),
-            cal,
-            "application/json",
-            calibration_case(
-                id,
-                json!({"per_scene": ["youngs_modulus"],
-                       "other_specimens": [{"scene": "seb_asphalt", "experiment_ids": [999]}]}),
-            ),
-            422,
-            Some("per_scene"),
         ),
         // Replicates: exactly one of the two curve fields, each id once, each one stored.
         bad(
@@ -573,34 +385,7 @@ async fn malformed_requests_get_the_right_4xx_problem_and_change_nothing() {
         ),
     ];
     assert!(cases.len() >= 20);
-    for case in cases {
-        let before = service.state.store.table_counts().await.expect("counts");
-        let r = call(
-            &app,
-            case.method.clone(),
-            &case.uri,
-            case.content_type,
-            case.body,
-        )
-        .await;
-        let label = format!("{} {}", case.method, case.uri);
-        assert_eq!(r.status, case.status, "{label}: {}", r.text);
-        assert_eq!(
-            r.headers[header::CONTENT_TYPE],
-            "application/problem+json",
-            "{label}"
-        );
-        assert_eq!(r.body["status"], case.status.as_u16(), "{label}");
-        assert!(
-            r.body["detail"].as_str().is_some_and(|d| !d.is_empty()),
-            "{label}"
-        );
-        if let Some(field) = case.field {
-            assert_eq!(r.body["errors"][0]["field"], field, "{label}: {}", r.text);
-        }
-        let after = service.state.store.table_counts().await.expect("counts");
-        assert_eq!(before, after, "{label} changed the database");
-    }
+    refused_unchanged(&service, &app, cases).await;
     let long_key = "k".repeat(201);
     let auth = format!("Bearer {TOKEN}");
     let r = call_with(

@@ -2,6 +2,8 @@
 //! through `Router::oneshot`, and polling a job. Not every file uses every helper.
 #![allow(dead_code)]
 
+pub mod refusals;
+
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};

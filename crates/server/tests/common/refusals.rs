@@ -1,0 +1,86 @@
+//! Malformed requests as a table: each must get the right 4xx problem+json naming the field,
+//! and the database must not change.
+
+use axum::Router;
+use axum::http::{Method, StatusCode, header};
+use fracfit_server::Service;
+use serde_json::{Value, json};
+
+use super::call;
+
+/// One malformed request and what it must get.
+pub struct Bad {
+    method: Method,
+    uri: String,
+    content_type: &'static str,
+    body: Vec<u8>,
+    status: StatusCode,
+    /// The field the problem must name (`errors[0].field`), if any.
+    field: Option<&'static str>,
+}
+
+pub fn bad(
+    method: Method,
+    uri: &str,
+    content_type: &'static str,
+    body: impl Into<Vec<u8>>,
+    status: u16,
+    field: Option<&'static str>,
+) -> Bad {
+    Bad {
+        method,
+        uri: uri.to_string(),
+        content_type,
+        body: body.into(),
+        status: StatusCode::from_u16(status).expect("status"),
+        field,
+    }
+}
+
+/// A calibration of experiment `id` on the DC(T), with `extra` fields.
+pub fn calibration_case(id: i64, extra: Value) -> Vec<u8> {
+    let mut body = json!({"experiment_id": id, "scene": "dct_homogeneous"});
+    if let (Some(b), Some(e)) = (body.as_object_mut(), extra.as_object()) {
+        for (k, v) in e {
+            b.insert(k.clone(), v.clone());
+        }
+    }
+    body.to_string().into_bytes()
+}
+
+/// A calibration of experiment `id` on the DC(T) with one other specimen.
+pub fn other_specimen(id: i64, other: Value) -> Vec<u8> {
+    calibration_case(id, json!({ "other_specimens": [other] }))
+}
+
+/// Sends every case and checks its problem, and that it stored nothing.
+pub async fn refused_unchanged(service: &Service, app: &Router, cases: Vec<Bad>) {
+    for case in cases {
+        let before = service.state.store.table_counts().await.expect("counts");
+        let r = call(
+            app,
+            case.method.clone(),
+            &case.uri,
+            case.content_type,
+            case.body,
+        )
+        .await;
+        let label = format!("{} {}", case.method, case.uri);
+        assert_eq!(r.status, case.status, "{label}: {}", r.text);
+        assert_eq!(
+            r.headers[header::CONTENT_TYPE],
+            "application/problem+json",
+            "{label}"
+        );
+        assert_eq!(r.body["status"], case.status.as_u16(), "{label}");
+        assert!(
+            r.body["detail"].as_str().is_some_and(|d| !d.is_empty()),
+            "{label}"
+        );
+        if let Some(field) = case.field {
+            assert_eq!(r.body["errors"][0]["field"], field, "{label}: {}", r.text);
+        }
+        let after = service.state.store.table_counts().await.expect("counts");
+        assert_eq!(before, after, "{label} changed the database");
+    }
+}
