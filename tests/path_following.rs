@@ -1,6 +1,6 @@
 //! Path following through snap-backs (issue "numerical stability on hard cases"): a brittle
 //! DC(T) whose traced path turns back in CMOD. Two independent implementations of the same
-//! local arc length, the full level (secant iteration on every DOF) and the reduced level
+//! dissipation control, the full level (secant iteration on every DOF) and the reduced level
 //! (Newton on the condensed bonds), must trace the same path: the same snap-backs at the same
 //! CMODs and forces, each with the energy balanced; and the machine's curve must be what a
 //! CMOD-controlled machine records (CMOD never falling, a drop at each snap-back).

@@ -314,3 +314,27 @@ fn regression_the_reduced_level_fell_back_at_ordinary_radii() {
     println!("R = 0.85 mm: reduced against full: RMS {rms:.4} % of peak, peak {peak:.4} %");
     assert!(rms <= 0.1 && peak <= 0.1, "RMS {rms} %, peak {peak} %");
 }
+
+/// The default DC(T) at R = 1.1 mm diverged on the reduced level from its second step on
+/// (10¹¹ N at every step size) and `"auto"` fell back to the full level: a pin contact that
+/// opened at the first step was released from the operator at its commit, with nothing left
+/// along its variable. Releases now keep to the same guard as a retry's. The radius sweep
+/// above stops at 1.0 mm; this covers 1.1 mm to the coarsest radius the notch allows.
+#[test]
+fn regression_the_reduced_level_diverged_after_releasing_a_pin_contact_at_r_1_1_mm() {
+    for r in ["1.1", "1.2", "1.3", "1.4", "1.5"] {
+        let set = [format!("packing.radius_mm={r}")];
+        let set: Vec<&str> = set.iter().map(String::as_str).collect();
+        let auto = summary("dct_homogeneous.json", "auto", &set);
+        assert_eq!(auto.solver, "quasi-static reduced", "R = {r} mm");
+        let full = summary("dct_homogeneous.json", "full", &set);
+        let (rms, _) = curve_difference_pct(&full.curve, &auto.curve);
+        let peak = (auto.peak_force_n / full.peak_force_n - 1.0).abs() * 100.0;
+        println!("R = {r} mm: reduced against full: RMS {rms:.4} % of peak, peak {peak:.4} %");
+        assert!(
+            rms <= 0.1 && peak <= 0.1,
+            "R = {r} mm: RMS {rms} %, peak {peak} %"
+        );
+        assert!(auto.energy_balance_error <= 0.01, "R = {r} mm");
+    }
+}

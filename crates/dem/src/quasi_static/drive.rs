@@ -2,7 +2,7 @@
 //! over any [`Level`]; [`run`] drives the full level.
 
 use super::iteration::StepFailure;
-use super::path_following::Control;
+use super::path_following::{Control, Followed};
 use super::stepper::Stepper;
 use super::{FullLevel, Problem, Progress, Run, Settings};
 use crate::element::{Element, ElementState};
@@ -35,8 +35,8 @@ pub trait Level {
     fn committed(&mut self, _out: &LevelOutput) {}
     /// Global displacements for state z, if the level can give them.
     fn displacement(&self, z: &[f64], load_n: f64) -> Option<Vec<f64>>;
-    /// Σ δn over elements `bonds` at state z (m): what [`Control::Opening`] holds.
-    fn opening_m(&self, z: &[f64], bonds: &[usize]) -> f64;
+    /// What a [`Control::Dissipation`] over `followed` holds, Σ wₖ·δnₖ, at state z (J).
+    fn dissipation_j(&self, z: &[f64], followed: &Followed) -> f64;
     /// Iterations a step may take and still let the next step grow and keep the factor. A
     /// Newton level converges in a few; the secant iteration converges linearly, in about
     /// ten, and counting it as struggling kept its steps at the first step's size.
@@ -95,8 +95,9 @@ pub struct LevelOutput {
 }
 
 /// Drives a level through the CMOD steps: prediction, step control, energy, stopping. Where
-/// CMOD control cannot converge after its step cuts, the steps follow the softening bonds'
-/// opening (a local arc length, [`path_following`]) until the CMOD passes the point again.
+/// CMOD control cannot converge after its step cuts, the steps hold the energy the softening
+/// bonds dissipate (dissipation control, [`path_following`]) until the CMOD passes the point
+/// again.
 pub fn drive(
     level: &mut dyn Level,
     elements: &[Element],

@@ -1,6 +1,7 @@
 //! The full level: the secant iteration on every particle's DOFs.
 
 use super::iteration::{FactorCache, GaugeVector, StepFailure, StepInput, solve_step};
+use super::path_following::Followed;
 use super::system::System;
 use super::{Control, Level, LevelInput, LevelOutput, Problem, load_and_gauge, opening_gauge};
 use crate::error::DemError;
@@ -44,13 +45,14 @@ impl Level for FullLevel<'_> {
         let following;
         let gauge = match &input.control {
             Control::Cmod { .. } => &self.gauge,
-            Control::Opening { bonds, .. } => {
-                following = opening_gauge(&self.system, bonds).map_err(StepFailure::Error)?;
+            Control::Dissipation { followed, .. } => {
+                following = opening_gauge(&self.system, &followed.bonds, &followed.rates_n)
+                    .map_err(StepFailure::Error)?;
                 &following
             }
         };
         let step = StepInput {
-            target_m: input.control.target_m(),
+            target_m: input.control.target(),
             x: input.z,
             load_n: input.load_n,
             committed: input.committed,
@@ -91,17 +93,15 @@ impl Level for FullLevel<'_> {
         SECANT_EASY_ITERATIONS
     }
 
-    fn opening_m(&self, z: &[f64], bonds: &[usize]) -> f64 {
+    fn dissipation_j(&self, z: &[f64], followed: &Followed) -> f64 {
         let u = self.system.map().expand(z);
         let at = |p: usize, c: usize| u[crate::DOFS_PER_PARTICLE * p + c];
-        bonds
-            .iter()
-            .filter_map(|&k| self.system.elements.get(k))
-            .map(|e| {
+        followed.dissipation_j(|k| {
+            self.system.elements.get(k).map_or(0.0, |e| {
                 let g = e.geometry;
                 g.nx * (at(e.j, 0) - at(e.i, 0)) + g.ny * (at(e.j, 1) - at(e.i, 1))
             })
-            .sum()
+        })
     }
 }
 

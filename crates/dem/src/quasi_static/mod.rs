@@ -241,9 +241,13 @@ pub(crate) fn gauge_vector(
 }
 
 /// Σ δn over elements `bonds` as a gauge on the unknowns: δn = n·(u_j − u_i).
-pub(crate) fn opening_gauge(system: &System<'_>, bonds: &[usize]) -> Result<GaugeVector, DemError> {
+pub(crate) fn opening_gauge(
+    system: &System<'_>,
+    bonds: &[usize],
+    weights: &[f64],
+) -> Result<GaugeVector, DemError> {
     let mut terms = Vec::with_capacity(4 * bonds.len());
-    for &k in bonds {
+    for (&k, &w) in bonds.iter().zip(weights) {
         let e = system
             .elements
             .get(k)
@@ -254,7 +258,7 @@ pub(crate) fn opening_gauge(system: &System<'_>, bonds: &[usize]) -> Result<Gaug
                 terms.push(GaugeTerm {
                     particle,
                     component,
-                    coefficient: sign * c,
+                    coefficient: w * sign * c,
                 });
             }
         }

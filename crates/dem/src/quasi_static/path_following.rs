@@ -1,12 +1,17 @@
-//! Path following through snap-backs: what a step holds fixed, the bonds a local arc length
-//! follows, and the curve a CMOD-controlled machine records from the traced path.
+//! Path following through snap-backs: what a step holds fixed, the bonds it follows, and the
+//! curve a CMOD-controlled machine records from the traced path.
 //!
 //! CMOD control stops where equilibrium needs the CMOD to fall (a brittle bond or inclusion
-//! snapping back). The local arc length of May & Duan (1997) follows such a path by holding
-//! the opening of the bonds that soften, which keeps growing through the snap-back, instead:
-//! Σ δn over the softening bonds = target, a constraint as linear as the CMOD's. A machine
-//! under CMOD control cannot follow the traced path where its CMOD falls: it jumps, at the
-//! CMOD where the path turned back, to the force of the path's next point at that CMOD.
+//! snapping back). Dissipation control (Gutiérrez 2004; Verhoosel, Remmers & Gutiérrez 2009)
+//! follows such a path by holding the energy the softening bonds dissipate instead, which
+//! grows through every snap-back: Σ wₖ·δnₖ = target, a constraint as linear as the CMOD's.
+//! A machine under CMOD control cannot follow the traced path where its CMOD falls: it
+//! jumps, at the CMOD where the path turned back, to the force of the path's next point at
+//! that CMOD.
+//!
+//! The first version held the summed opening of the bonds whose damage grew fastest (a local
+//! arc length, May & Duan 1997). That set changed from step to step, and the constraint with
+//! it; the bonds that dissipate, weighted by how fast, change smoothly.
 
 use super::Record;
 use crate::element::{Element, ElementLaw, ElementState};
@@ -19,83 +24,120 @@ pub enum Control {
         /// Target CMOD (m).
         target_m: f64,
     },
-    /// Local arc length: the sum of the normal openings of `bonds` (element indices) reaches
-    /// `target_m`.
-    Opening {
-        /// Controlled elements (cohesive bonds), in increasing order.
-        bonds: Vec<usize>,
-        /// Target sum of normal openings (m).
-        target_m: f64,
+    /// Dissipation control (Gutiérrez 2004), bond by bond: Σ wₖ·δnₖ over `bonds` reaches
+    /// `target_j`, with wₖ the rate (N) at which bond k dissipates energy as it opens along
+    /// its envelope at the committed state, ½(F − kₜ·δ). That sum grows through every
+    /// snap-back and is as linear as the CMOD. Taken over the whole model, from the load and
+    /// the load point, it also counted the pin contacts' friction and let the path unload.
+    Dissipation {
+        /// The bonds and their rates.
+        followed: Followed,
+        /// Target of Σ wₖ·δnₖ (J).
+        target_j: f64,
     },
 }
 
+/// The bonds a dissipation-controlled step follows, each with its dissipation rate.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Followed {
+    /// Controlled elements (cohesive bonds), in increasing order.
+    pub bonds: Vec<usize>,
+    /// Each one's dissipation rate wₖ (N), in the order of `bonds`.
+    pub rates_n: Vec<f64>,
+}
+
+impl Followed {
+    /// Whether no bond is followed.
+    pub fn is_empty(&self) -> bool {
+        self.bonds.is_empty()
+    }
+
+    /// Σ wₖ·δnₖ, with `normal_m(k)` element k's normal opening (J).
+    pub fn dissipation_j(&self, normal_m: impl Fn(usize) -> f64) -> f64 {
+        self.bonds
+            .iter()
+            .zip(&self.rates_n)
+            .map(|(&k, w)| w * normal_m(k))
+            .sum()
+    }
+}
+
 impl Control {
-    /// The target (m): CMOD, or the sum of openings.
-    pub fn target_m(&self) -> f64 {
+    /// The target: the CMOD (m), or the dissipation functional's (J).
+    pub fn target(&self) -> f64 {
         match self {
-            Self::Cmod { target_m } | Self::Opening { target_m, .. } => *target_m,
+            Self::Cmod { target_m } => *target_m,
+            Self::Dissipation { target_j, .. } => *target_j,
         }
     }
 }
 
-/// The bonds to follow at committed `states`: the cohesive bonds past their elastic limit and
-/// not yet failed whose damage grew fastest in the last step (`before` the states it started
-/// from), measured over each one's softening range: those within [`FOLLOWED_SHARE`] of the
-/// fastest, the crack's process zone. Every softening bond if none grew. Following every
-/// softening bond let the summed opening fall with the crack still growing (at the pins, or
-/// unloading behind a branch, or weak inclusions breaking elsewhere).
-pub fn followed_bonds(
+/// The energy a bond has dissipated once its envelope reached `opening_m` (J).
+fn envelope_dissipation_j(law: &crate::bond_law::CohesiveLaw, opening_m: f64) -> f64 {
+    law.envelope_work_j(opening_m) - 0.5 * law.envelope_n(opening_m) * opening_m
+}
+
+/// The rate at which a bond dissipates energy as its envelope opens past `opening_m` (N),
+/// ½(F − kₜ·δ), by a central difference of its dissipation.
+pub fn dissipation_rate_n(law: &crate::bond_law::CohesiveLaw, opening_m: f64) -> f64 {
+    let eps = 1e-6 * opening_m.max(law.elastic_limit_m());
+    let ahead = envelope_dissipation_j(law, opening_m + eps);
+    let behind = envelope_dissipation_j(law, (opening_m - eps).max(0.0));
+    (ahead - behind) / (2.0 * eps)
+}
+
+/// The bonds to follow at committed `states` (`before` the states the last step started
+/// from): the cohesive bonds past their elastic limit and not failed whose damage grew in the
+/// last step, every softening bond if none did; each with its dissipation rate.
+pub fn followed(
     elements: &[Element],
     before: &[ElementState],
     states: &[ElementState],
-) -> Vec<usize> {
-    let rate = |k: usize| match (elements[k].law, &states[k]) {
+) -> Followed {
+    let softening = |k: usize| match (elements[k].law, &states[k]) {
         (ElementLaw::Cohesive(b), ElementState::Cohesive(st)) => {
-            let (d0, df) = (b.law.elastic_limit_m(), b.law.failure_opening_m());
             let now = st.damage.max_opening_m;
+            let d0 = b.law.elastic_limit_m();
             if now <= d0 || b.is_failed(st) {
                 return None;
             }
-            let was = match before.get(k) {
-                Some(ElementState::Cohesive(p)) => p.damage.max_opening_m.max(d0),
-                _ => d0,
+            let grew = match before.get(k) {
+                Some(ElementState::Cohesive(p)) => now > p.damage.max_opening_m,
+                _ => true,
             };
-            Some((now - was) / (df - d0))
+            Some((k, grew, dissipation_rate_n(&b.law, now)))
         }
         _ => None,
     };
-    let all: Vec<(usize, f64)> = (0..elements.len().min(states.len()))
-        .filter_map(|k| rate(k).map(|r| (k, r)))
+    let all: Vec<(usize, bool, f64)> = (0..elements.len().min(states.len()))
+        .filter_map(softening)
+        .filter(|&(_, _, w)| w > 0.0)
         .collect();
-    let fastest = all.iter().fold(0.0, |m: f64, &(_, r)| m.max(r));
-    if fastest <= 0.0 {
-        return all.into_iter().map(|(k, _)| k).collect();
-    }
-    all.into_iter()
-        .filter(|&(_, r)| r >= FOLLOWED_SHARE * fastest)
-        .map(|(k, _)| k)
-        .collect()
+    let any_grew = all.iter().any(|&(_, g, _)| g);
+    let (bonds, rates_n) = all
+        .into_iter()
+        .filter(|&(_, g, _)| g || !any_grew)
+        .map(|(k, _, w)| (k, w))
+        .unzip();
+    Followed { bonds, rates_n }
 }
 
-/// Share of the fastest damage growth a bond must reach to be followed (–).
-pub const FOLLOWED_SHARE: f64 = 0.5;
+/// Share of the followed bonds' work to failure that the first path-following step
+/// dissipates (–).
+const FIRST_DISSIPATION_SHARE: f64 = 0.05;
 
-/// Share of the controlled bonds' softening range (failure opening less elastic limit) that
-/// the first path-following step opens them by (–).
-const FIRST_OPENING_SHARE: f64 = 0.05;
-
-/// The first step of the summed opening over `bonds` (m).
-pub fn first_opening_step_m(elements: &[Element], bonds: &[usize]) -> f64 {
-    bonds
+/// The first step of dissipation control over `followed` (J): a share of the work that
+/// fails them.
+pub fn first_dissipation_step_j(elements: &[Element], followed: &Followed) -> f64 {
+    followed
+        .bonds
         .iter()
         .filter_map(|&k| match elements.get(k).map(|e| e.law) {
-            Some(ElementLaw::Cohesive(b)) => {
-                Some(b.law.failure_opening_m() - b.law.elastic_limit_m())
-            }
+            Some(ElementLaw::Cohesive(b)) => Some(b.law.envelope_work_j(b.law.failure_opening_m())),
             _ => None,
         })
         .sum::<f64>()
-        * FIRST_OPENING_SHARE
+        * FIRST_DISSIPATION_SHARE
 }
 
 /// A jump of the machine's curve where the traced path snapped back.
@@ -223,21 +265,69 @@ mod tests {
     }
 
     #[test]
-    fn the_followed_bonds_are_those_whose_damage_grew_fastest() {
+    fn the_followed_bonds_are_those_whose_damage_grew_with_their_dissipation_rates() {
         let e = row();
-        // Bond 0 grew by 4 µm, bond 1 by 1 µm (under half as fast), bond 2 failed.
+        // Linear softening over Δ = 19 µm: F = S(1 − (δ − δ₀)/Δ), kₜ = −S/Δ, so the rate
+        // ½(F − kₜ·δ) = ½S(1 + δ₀/Δ) at every opening of the softening branch.
+        let rate = 0.5 * 100.0 * (1.0 + 1.0 / 19.0);
+        // Bonds 0 and 1 grew, bond 2 failed.
         let before = [at(2e-6), at(3e-6), at(15e-6)];
         let now = [at(6e-6), at(4e-6), at(25e-6)];
-        assert_eq!(followed_bonds(&e, &before, &now), vec![0]);
-        let now = [at(6e-6), at(5e-6), at(25e-6)];
-        assert_eq!(followed_bonds(&e, &before, &now), vec![0, 1]);
+        let f = followed(&e, &before, &now);
+        assert_eq!(f.bonds, vec![0, 1]);
+        for w in &f.rates_n {
+            assert!((w - rate).abs() < 1e-6 * rate, "{w} against {rate}");
+        }
+        // Only bond 0 grew: it alone dissipates.
+        let now = [at(6e-6), at(3e-6), at(25e-6)];
+        assert_eq!(followed(&e, &before, &now).bonds, vec![0]);
         // None grew: every softening bond, the failed one left out.
-        assert_eq!(followed_bonds(&e, &now, &now), vec![0, 1]);
+        assert_eq!(followed(&e, &now, &now).bonds, vec![0, 1]);
         // Elastic everywhere: nothing to follow.
         let elastic = [at(0.5e-6), at(0.0), at(0.9e-6)];
-        assert!(followed_bonds(&e, &elastic, &elastic).is_empty());
-        // The first step opens them by a twentieth of their softening ranges (19 µm each).
-        assert!((first_opening_step_m(&e, &[0, 1]) - 0.05 * 38e-6).abs() < 1e-15);
+        assert!(followed(&e, &elastic, &elastic).is_empty());
+        // The first step dissipates a twentieth of their work to failure (1 mJ each).
+        let first = first_dissipation_step_j(&e, &followed(&e, &before, &now));
+        assert!((first - 0.05 * 1e-3).abs() < 1e-15, "{first}");
+        // Σ wₖ·δnₖ over the followed bonds.
+        let two = followed(&e, &now, &now);
+        let value = two.dissipation_j(|k| [1e-6, 2e-6, 5e-6][k]);
+        assert!((value - 3e-6 * rate).abs() < 1e-12 * rate);
+    }
+
+    /// The rate is the derivative of what the bond has dissipated, W(δ) − ½F(δ)·δ, for every
+    /// softening law, so a step of Σ wₖ·Δδₖ dissipates what it says to first order.
+    #[test]
+    fn the_dissipation_rate_is_the_derivative_of_the_dissipated_energy() {
+        for softening in [
+            Softening::Linear,
+            Softening::Exponential,
+            Softening::Bilinear {
+                kink_opening_ratio: 0.3,
+                kink_force_ratio: 0.4,
+            },
+        ] {
+            let law = CohesiveLaw::new(CohesiveParameters {
+                stiffness_n_per_m: 1e8,
+                strength_n: 100.0,
+                work_to_failure_j: 1e-3,
+                softening,
+            })
+            .expect("law");
+            let dissipated = |d: f64| law.envelope_work_j(d) - 0.5 * law.envelope_n(d) * d;
+            for d in [1.5e-6, 4e-6, 9e-6, 15e-6] {
+                let h = 1e-9;
+                let expected = (dissipated(d + h) - dissipated(d)) / h;
+                let w = dissipation_rate_n(&law, d);
+                assert!(
+                    (w - expected).abs() < 1e-3 * expected.abs(),
+                    "{softening:?} at {d}: {w} against {expected}"
+                );
+                assert!(w > 0.0, "{softening:?} at {d}: a softening bond dissipates");
+            }
+            // Before its elastic limit a bond dissipates nothing.
+            assert!(dissipation_rate_n(&law, 0.5e-6).abs() < 1e-6);
+        }
     }
 
     fn rec(cmod_m: f64, force_n: f64, dissipated_j: f64) -> Record {

@@ -34,9 +34,14 @@ struct Track {
 enum Mode {
     /// CMOD control.
     Cmod,
-    /// Local arc length, since CMOD control failed past `held_m`; back to CMOD control with
-    /// steps of `cmod_step_m` once the CMOD passes `held_m` again.
-    Following { held_m: f64, cmod_step_m: f64 },
+    /// Dissipation control, since CMOD control failed past `held_m`; back to CMOD control
+    /// with steps of `cmod_step_m` once the CMOD passes `held_m` again. Its steps (J) keep
+    /// to the CMOD steps' bounds scaled by `first_j` over the initial CMOD step.
+    Following {
+        held_m: f64,
+        cmod_step_m: f64,
+        first_j: f64,
+    },
 }
 
 /// CMOD step cuts in a row before a step goes over to path following (a factor of 256).
@@ -48,24 +53,20 @@ const CUTS_BEFORE_FOLLOWING: usize = 8;
 const MAX_STEP_IMBALANCE: f64 = 5e-4;
 
 /// Goes over to path following from the committed state, if any bond softens there: the
-/// mode (CMOD control failed past `held_m`) and the first step of the summed opening.
-fn start_following(
-    elements: &[Element],
-    track: &mut Track,
-    settings: &Settings,
-    held_m: f64,
-) -> Option<(Mode, f64)> {
-    let bonds = path_following::followed_bonds(elements, &track.before, &track.states);
-    if bonds.is_empty() {
+/// mode (CMOD control failed past `held_m`) and the first step of dissipation (J).
+fn start_following(elements: &[Element], track: &mut Track, held_m: f64) -> Option<(Mode, f64)> {
+    let followed = path_following::followed(elements, &track.before, &track.states);
+    let first_j = path_following::first_dissipation_step_j(elements, &followed);
+    if followed.is_empty() || first_j.is_nan() || first_j <= 0.0 {
         return None;
     }
     let mode = Mode::Following {
         held_m,
         cmod_step_m: track.last_step_m,
+        first_j,
     };
     track.forget_direction();
-    let first = path_following::first_opening_step_m(elements, &bonds).max(settings.min_step_m);
-    Some((mode, first))
+    Some((mode, first_j))
 }
 
 impl Track {
@@ -84,7 +85,7 @@ pub(super) struct Stepper<'a> {
     settings: &'a Settings,
     track: Track,
     records: Vec<Record>,
-    /// The next step (m of CMOD, or of summed opening when following).
+    /// The next step (m of CMOD, or J of dissipation when following).
     h: f64,
     total_iterations: usize,
     peak_n: f64,
@@ -121,6 +122,18 @@ impl<'a> Stepper<'a> {
         }
     }
 
+    /// The smallest and largest step of the current control (m of CMOD, or J).
+    fn step_bounds(&self) -> (f64, f64) {
+        let s = self.settings;
+        match self.mode {
+            Mode::Cmod => (s.min_step_m, s.max_step_m),
+            Mode::Following { first_j, .. } => {
+                let per_m = first_j / s.initial_step_m;
+                (s.min_step_m * per_m, s.max_step_m * per_m)
+            }
+        }
+    }
+
     fn last(&self) -> Record {
         self.records[self.records.len() - 1]
     }
@@ -148,16 +161,16 @@ impl<'a> Stepper<'a> {
             }
             Mode::Following { cmod_step_m, .. } => {
                 let t = &self.track;
-                let bonds = path_following::followed_bonds(self.elements, &t.before, &t.states);
-                if bonds.is_empty() {
+                let followed = path_following::followed(self.elements, &t.before, &t.states);
+                if followed.is_empty() {
                     // Nothing softens any more: the rest is CMOD control's again.
                     self.mode = Mode::Cmod;
                     self.h = cmod_step_m;
                     self.track.forget_direction();
                     return None;
                 }
-                let target_m = level.opening_m(&self.track.x, &bonds) + self.h;
-                Some((Control::Opening { bonds, target_m }, self.h))
+                let target_j = level.dissipation_j(&self.track.x, &followed) + self.h;
+                Some((Control::Dissipation { followed, target_j }, self.h))
             }
         }
     }
@@ -183,7 +196,7 @@ impl<'a> Stepper<'a> {
             return false;
         }
         let held_m = self.last().cmod_m;
-        match start_following(self.elements, &mut self.track, self.settings, held_m) {
+        match start_following(self.elements, &mut self.track, held_m) {
             Some((mode, first)) => {
                 (self.mode, self.h, self.cuts) = (mode, first, 0);
                 true
@@ -204,11 +217,12 @@ impl<'a> Stepper<'a> {
         self.h *= 0.5;
         self.cuts += 1;
         level.set_stale(true);
-        let cutting_long = self.h < self.settings.min_step_m || self.cuts >= CUTS_BEFORE_FOLLOWING;
+        let min_step = self.step_bounds().0;
+        let cutting_long = self.h < min_step || self.cuts >= CUTS_BEFORE_FOLLOWING;
         if self.try_following(cutting_long) {
             return Ok(());
         }
-        if self.h < self.settings.min_step_m {
+        if self.h < self.step_bounds().0 {
             let cmod = self.last().cmod_m;
             let cmod_m = if self.mode == Mode::Cmod {
                 cmod + step
@@ -245,7 +259,7 @@ impl<'a> Stepper<'a> {
         let drop_n = self.track.load_n - out.load_n;
         let settings = self.settings;
         if drop_n > 2.0 * settings.max_force_change * self.peak_n
-            && step > 4.0 * settings.min_step_m
+            && step > 4.0 * self.step_bounds().0
         {
             self.h = 0.5 * step;
             return Ok(None);
@@ -300,8 +314,7 @@ impl<'a> Stepper<'a> {
         }
         self.h = 0.5 * step;
         self.cuts += 1;
-        self.try_following(self.cuts >= CUTS_BEFORE_FOLLOWING)
-            || step > 4.0 * self.settings.min_step_m
+        self.try_following(self.cuts >= CUTS_BEFORE_FOLLOWING) || step > 4.0 * self.step_bounds().0
     }
 
     /// Commits an accepted step to the track and sizes the next one (and hands path
@@ -323,7 +336,14 @@ impl<'a> Stepper<'a> {
         let dp = t.dp.abs();
         self.peak_n = self.peak_n.max(out.load_n);
         let settings = self.settings;
-        self.h = next_step(settings, step, (out.iterations, easy), dp, self.peak_n);
+        let bounds = self.step_bounds();
+        self.h = next_step(
+            settings,
+            step,
+            (out.iterations, easy),
+            (dp, self.peak_n),
+            bounds,
+        );
         match self.mode {
             Mode::Cmod => {
                 if let Some(k) = curvature.filter(|k| *k > 0.0 && settings.max_curve_error > 0.0) {
@@ -335,6 +355,7 @@ impl<'a> Stepper<'a> {
             Mode::Following {
                 held_m,
                 cmod_step_m,
+                ..
             } => {
                 self.followed_steps += 1;
                 // The slope in opening is not one in CMOD.
@@ -443,13 +464,14 @@ fn commit(elements: &[Element], out: &LevelOutput, last: &Record, at: Point) -> 
     }
 }
 
-/// The next CMOD step after one of `iterations`, where `easy` iterations count as easy.
+/// The next step after one of `iterations`, where `easy` iterations count as easy, within
+/// `(min, max)`.
 fn next_step(
     settings: &Settings,
     step: f64,
     (iterations, easy): (usize, usize),
-    dp: f64,
-    peak_n: f64,
+    (dp, peak_n): (f64, f64),
+    (min, max): (f64, f64),
 ) -> f64 {
     let mut factor: f64 = if iterations <= easy {
         1.5
@@ -462,5 +484,5 @@ fn next_step(
     if dp > 0.0 && allowed > 0.0 {
         factor = factor.min(allowed / dp);
     }
-    (step * factor.clamp(0.25, 2.0)).clamp(settings.min_step_m, settings.max_step_m)
+    (step * factor.clamp(0.25, 2.0)).clamp(min, max)
 }

@@ -45,27 +45,30 @@ struct Eval {
     stored_j: f64,
 }
 
-/// The bordered system's last row: the CMOD condition, or the followed bonds' opening.
+/// The bordered system's last row: the CMOD condition, or the followed bonds' dissipation.
 #[derive(Debug, Clone, PartialEq)]
 enum Row {
     /// P·c0 − γᵀG = CMOD.
     Cmod,
-    /// Σ δn over these elements (sorted) = target.
-    Opening(Vec<usize>),
+    /// Σ wₖ·δnₖ over these elements (sorted) and rates = target.
+    Dissipation(Vec<usize>, Vec<f64>),
 }
 
 impl Row {
     fn of(control: &Control) -> Self {
         match control {
             Control::Cmod { .. } => Self::Cmod,
-            Control::Opening { bonds, .. } => Self::Opening(bonds.clone()),
+            Control::Dissipation { followed, .. } => {
+                Self::Dissipation(followed.bonds.clone(), followed.rates_n.clone())
+            }
         }
     }
 
-    fn follows(&self, k: usize) -> bool {
+    /// Element k's weight in the row, if it is followed.
+    fn weight(&self, k: usize) -> Option<f64> {
         match self {
-            Self::Cmod => false,
-            Self::Opening(bonds) => bonds.binary_search(&k).is_ok(),
+            Self::Cmod => None,
+            Self::Dissipation(bonds, rates) => bonds.binary_search(&k).ok().map(|q| rates[q]),
         }
     }
 }
@@ -158,9 +161,9 @@ impl ActiveSet {
             tolerance_n,
             max_iterations,
         } = input;
-        let target_m = control.target_m();
+        let target_m = control.target();
         let row = Row::of(&control);
-        if let Row::Opening(bonds) = &row
+        if let Row::Dissipation(bonds, _) = &row
             && bonds.iter().any(|&k| k >= elements.len())
         {
             return Err(StepFailure::Error(crate::error::DemError::invalid(
@@ -184,7 +187,7 @@ impl ActiveSet {
                     g[2 * k] != 0.0
                         || g[2 * k + 1] != 0.0
                         || ev.blocks[k] != [[0.0; 2]; 2]
-                        || row.follows(k)
+                        || row.weight(k).is_some()
                 })
                 .collect();
             let vars: Vec<usize> = active.iter().flat_map(|&k| [2 * k, 2 * k + 1]).collect();
@@ -197,8 +200,13 @@ impl ActiveSet {
             let cmod_m = p * c.c0 - vars.iter().map(|&j| c.gamma[j] * g[j]).sum::<f64>();
             let (r2, r2_tolerance) = match &row {
                 Row::Cmod => (cmod_m - target_m, None),
-                Row::Opening(bonds) => (
-                    bonds.iter().map(|&k| delta[2 * k]).sum::<f64>() - target_m,
+                Row::Dissipation(bonds, rates) => (
+                    bonds
+                        .iter()
+                        .zip(rates)
+                        .map(|(&k, w)| w * delta[2 * k])
+                        .sum::<f64>()
+                        - target_m,
                     Some(1e-9 * target_m.abs()),
                 ),
             };
@@ -401,7 +409,7 @@ impl ActiveSet {
         }
         for (q, &k) in active.iter().enumerate() {
             if *row != Row::Cmod {
-                m[(s, 2 * q)] = if row.follows(k) { 1.0 } else { 0.0 };
+                m[(s, 2 * q)] = row.weight(k).unwrap_or(0.0);
                 continue;
             }
             let b = blocks[k];

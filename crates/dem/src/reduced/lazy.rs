@@ -23,6 +23,7 @@ use std::time::Instant;
 use crate::element::{Element, ElementLaw, ElementState};
 use crate::error::DemError;
 use crate::quasi_static::iteration::StepFailure;
+use crate::quasi_static::path_following::Followed;
 use crate::quasi_static::{Control, Level, LevelInput, LevelOutput};
 
 use super::condense::{Nominal, sparse_dot};
@@ -289,8 +290,9 @@ impl Level for LazyLevel<'_> {
 
     fn solve_step(&mut self, input: LevelInput<'_>) -> Result<LevelOutput, StepFailure> {
         let mut iterations = 0;
-        if let Control::Opening { bonds, .. } = &input.control {
-            let outside: Vec<usize> = bonds
+        if let Control::Dissipation { followed, .. } = &input.control {
+            let outside: Vec<usize> = followed
+                .bonds
                 .iter()
                 .copied()
                 .filter(|&k| self.position.get(k) == Some(&OUTSIDE))
@@ -307,15 +309,18 @@ impl Level for LazyLevel<'_> {
                 .collect();
             let control = match &input.control {
                 cmod @ Control::Cmod { .. } => cmod.clone(),
-                Control::Opening { bonds, target_m } => {
-                    let mut sub: Vec<usize> = bonds
+                Control::Dissipation { followed, target_j } => {
+                    let mut sub: Vec<(usize, f64)> = followed
+                        .bonds
                         .iter()
-                        .filter_map(|&k| self.position.get(k).copied())
+                        .zip(&followed.rates_n)
+                        .filter_map(|(&k, &w)| self.position.get(k).map(|&q| (q, w)))
                         .collect();
-                    sub.sort_unstable();
-                    Control::Opening {
-                        bonds: sub,
-                        target_m: *target_m,
+                    sub.sort_unstable_by_key(|&(q, _)| q);
+                    let (bonds, rates_n) = sub.into_iter().unzip();
+                    Control::Dissipation {
+                        followed: Followed { bonds, rates_n },
+                        target_j: *target_j,
                     }
                 }
             };
@@ -400,7 +405,7 @@ impl Level for LazyLevel<'_> {
         Some(self.nominal.map.expand(&self.last_u))
     }
 
-    fn opening_m(&self, z: &[f64], bonds: &[usize]) -> f64 {
-        bonds.iter().filter_map(|&k| z.get(2 * k)).sum()
+    fn dissipation_j(&self, z: &[f64], followed: &Followed) -> f64 {
+        followed.dissipation_j(|k| z.get(2 * k).copied().unwrap_or(0.0))
     }
 }

@@ -33,6 +33,7 @@ pub use operator::Operator;
 use crate::element::{Element, ElementLaw, ElementState};
 use crate::error::DemError;
 use crate::quasi_static::iteration::StepFailure;
+use crate::quasi_static::path_following::Followed;
 use crate::quasi_static::{Level, LevelInput, LevelOutput};
 use iteration::ActiveSet;
 
@@ -97,12 +98,15 @@ impl Level for ReducedLevel<'_> {
 
     fn committed(&mut self, out: &LevelOutput) {
         // The operator is copied from the condensed one only when a bond is first released.
+        // Not at a mechanism's edge, as at a retry: a pin contact of the DC(T) at R = 1.1 mm
+        // opened at the first step, its release left the pin all but free, and every later
+        // step diverged (10¹¹ N) at every step size.
         let operator = &mut self.operator;
         let newly = release_failed(
             self.elements,
             (&out.z, &out.states),
             &mut self.released,
-            |vars| woodbury::release(operator.to_mut(), vars),
+            |vars| woodbury::release_keeping(operator.to_mut(), vars, MIN_KEPT_SHARE),
             ReleaseOf::FailedAndOpen,
         );
         if !newly.is_empty() {
@@ -124,8 +128,8 @@ impl Level for ReducedLevel<'_> {
         None
     }
 
-    fn opening_m(&self, z: &[f64], bonds: &[usize]) -> f64 {
-        bonds.iter().filter_map(|&k| z.get(2 * k)).sum()
+    fn dissipation_j(&self, z: &[f64], followed: &Followed) -> f64 {
+        followed.dissipation_j(|k| z.get(2 * k).copied().unwrap_or(0.0))
     }
 
     fn solve_step(&mut self, input: LevelInput<'_>) -> Result<LevelOutput, StepFailure> {
@@ -159,7 +163,7 @@ impl Level for ReducedLevel<'_> {
                     self.elements,
                     (&z, &states),
                     &mut self.released,
-                    |vars| woodbury::release_keeping(operator.to_mut(), vars, RETRY_MIN_SHARE),
+                    |vars| woodbury::release_keeping(operator.to_mut(), vars, MIN_KEPT_SHARE),
                     ReleaseOf::OpenContacts,
                 )
             }
@@ -177,9 +181,9 @@ impl Level for ReducedLevel<'_> {
     }
 }
 
-/// Share of the stiffness along a contact's variables that the body must keep without it for
-/// the contact to be taken out at a failed step (–): not at a mechanism's edge.
-const RETRY_MIN_SHARE: f64 = 1e-3;
+/// Share of the stiffness along an element's variables that the body must keep without it
+/// for the element to be taken out (–): not at a mechanism's edge.
+const MIN_KEPT_SHARE: f64 = 1e-3;
 
 /// Which elements [`release_failed`] may take out.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
