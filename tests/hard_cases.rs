@@ -107,6 +107,12 @@ fn outcome(case_example: &str, set: &[String]) -> Outcome {
             };
         }
         Err(SimulateError::Scene(e)) => format!("scene_error:{}", e.field_name()),
+        // A residual far above any load is a divergence, and the error names its element.
+        Err(SimulateError::Solver(DemError::NoConvergence {
+            residual_n,
+            element: None,
+            ..
+        })) if residual_n > 1e8 => format!("no_convergence at {residual_n} N, no element named"),
         Err(SimulateError::Solver(DemError::NoConvergence { .. })) => "no_convergence".into(),
         Err(SimulateError::Solver(DemError::SingularSystem { .. })) => "singular".into(),
         Err(e) => format!("other error: {e}"),

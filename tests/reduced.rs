@@ -338,3 +338,23 @@ fn regression_the_reduced_level_diverged_after_releasing_a_pin_contact_at_r_1_1_
         assert!(auto.energy_balance_error <= 0.01, "R = {r} mm");
     }
 }
+
+/// Issue 18: past the sweep's 1.0 mm, the default SE(B) runs on the reduced level up to the
+/// coarsest radius it accepts (1.25 mm; 1.5 mm leaves fewer than 10 particles across its
+/// ligament and is refused), with the energy balanced.
+#[test]
+fn the_reduced_level_converges_on_the_seb_up_to_its_coarsest_radius() {
+    for r in ["1.1", "1.2", "1.25"] {
+        let set = [format!("packing.radius_mm={r}")];
+        let set: Vec<&str> = set.iter().map(String::as_str).collect();
+        let s = summary("seb_gregoire2013.json", "auto", &set);
+        println!(
+            "SE(B) R = {r} mm: {}, peak {:.1} N, balance {:.3} %",
+            s.solver,
+            s.peak_force_n,
+            100.0 * s.energy_balance_error
+        );
+        assert_eq!(s.solver, "quasi-static reduced", "R = {r} mm");
+        assert!(s.energy_balance_error <= 0.01, "R = {r} mm");
+    }
+}

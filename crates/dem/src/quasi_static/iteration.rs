@@ -142,6 +142,10 @@ pub fn solve_step(
     let mut first_n = f64::INFINITY;
     let mut aa = Anderson::new(ANDERSON_DEPTH);
     let mut since_factor = 0;
+    let mut last_element = None;
+    // The divergence tests scale with the step's starting load: an iterate's load diverges
+    // with its displacements (case 2 at R = 1.0 mm ended at 7·10³⁶ N, no element named).
+    let start_load_n = p;
     for it in 0..=max_iterations {
         let u = system.map().expand(&x);
         let eval = system.evaluate(&u, committed);
@@ -151,7 +155,7 @@ pub fn solve_step(
         if it == 0 {
             first_n = residual_n;
         }
-        if !p.is_finite() || diverged(residual_n, first_n, p, tolerance_n) {
+        if !p.is_finite() || diverged(residual_n, first_n, start_load_n, tolerance_n) {
             let element = argmax_abs(&r).and_then(|dof| system.element_at_unknown(dof));
             return Err(StepFailure::NotConverged {
                 residual_n,
@@ -169,6 +173,11 @@ pub fn solve_step(
             });
         }
         if it == max_iterations {
+            // A step that ran out of iterations far above its load has diverged too, only
+            // from a first residual too large for the growth test: name where.
+            if residual_n > DIVERGENCE_GROWTH * start_load_n.abs().max(tolerance_n) {
+                last_element = argmax_abs(&r).and_then(|dof| system.element_at_unknown(dof));
+            }
             break;
         }
         if cache.factor.is_none() || cache.stale || since_factor == ITERATIONS_PER_FACTOR {
@@ -212,6 +221,6 @@ pub fn solve_step(
     }
     Err(StepFailure::NotConverged {
         residual_n,
-        element: None,
+        element: last_element,
     })
 }
