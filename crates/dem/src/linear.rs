@@ -45,7 +45,8 @@ pub fn bond_geometries(assembly: &Assembly) -> Result<Vec<BondGeometry>, DemErro
         .collect()
 }
 
-fn bond_dofs(i: usize, j: usize) -> [usize; 6] {
+/// The six global DOFs of a bond between particles i and j.
+pub(crate) fn bond_dofs(i: usize, j: usize) -> [usize; 6] {
     let (a, b) = (DOFS_PER_PARTICLE * i, DOFS_PER_PARTICLE * j);
     [a, a + 1, a + 2, b, b + 1, b + 2]
 }

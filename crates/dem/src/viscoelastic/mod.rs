@@ -15,6 +15,7 @@
 //! incremental modulus E∞ + Σ Eᵢ(τᵢ/Δt)(1 − e^(−Δt/τᵢ)): with a fixed Δt a condensed
 //! operator built with it stays valid, and the arms' history enters as a load.
 
+pub mod bulk;
 mod shift;
 
 pub use shift::Shift;

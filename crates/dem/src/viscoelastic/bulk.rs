@@ -1,0 +1,171 @@
+//! A viscoelastic bulk over an assembly's bonds, stepped in time with its history carried as
+//! a load.
+//!
+//! Every bond's springs (kn, ks) are its stiffness at the reference modulus E_ref; with ν
+//! constant both scale with the Prony series alike, so a bond's normal force is
+//! F(t) = (kn/E_ref)·s(t), s = E∞·δ + Σ hᵢ, each arm hᵢ advanced by the exact recursion for a
+//! piecewise-linear opening δ ([`PronyState`], opening in place of strain). Over a step of
+//! Δt that is F(t+Δt) = k_inc·δ(t+Δt) + F_hist with k_inc = kn·E_inc(Δt)/E_ref and
+//! F_hist = (kn/E_ref)·(E∞·δ(t) + Σ hᵢe^(−Δt/τᵢ) − E_inc·δ(t)). So with a fixed Δt the
+//! stiffness is constant (one factor, and the reduced level's condensation, serve every
+//! step) and the history is a load: one pass over the bonds per step, O(bonds × terms).
+//! The shear spring is treated the same way.
+
+use super::{Prony, PronyState};
+use crate::constraints::{Constraints, Loads};
+use crate::error::DemError;
+use crate::kinematics::{BondGeometry, BondVector};
+use crate::linear::{LinearSolution, bond_dofs, bond_geometries};
+use crate::model::Assembly;
+
+/// Why a bulk could not be made or stepped.
+#[derive(Debug, thiserror::Error)]
+pub enum BulkError {
+    /// The reference modulus is not positive and finite.
+    #[error("reference_modulus: {0} Pa is not > 0 and finite")]
+    Reference(f64),
+    /// The geometry or the linear solve.
+    #[error(transparent)]
+    Solve(#[from] DemError),
+}
+
+/// One bond's arms: normal and shear.
+#[derive(Debug, Clone, PartialEq)]
+struct Arms {
+    normal: PronyState,
+    shear: PronyState,
+}
+
+/// The bulk's state between steps.
+#[derive(Debug, Clone)]
+pub struct Bulk<'a> {
+    assembly: &'a Assembly,
+    geometries: Vec<BondGeometry>,
+    prony: Prony,
+    reference_pa: f64,
+    arms: Vec<Arms>,
+    /// Viscous energy dissipated so far (J).
+    pub dissipated_j: f64,
+}
+
+/// What one step gives.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BulkStep {
+    /// The solve at the step's end (reactions include the history forces).
+    pub solution: LinearSolution,
+    /// Energy stored in the bonds' springs and arms at the step's end (J).
+    pub stored_j: f64,
+}
+
+impl<'a> Bulk<'a> {
+    /// A bulk at rest whose bonds' springs are their stiffness at `reference_pa`.
+    pub fn new(assembly: &'a Assembly, prony: Prony, reference_pa: f64) -> Result<Self, BulkError> {
+        if !(reference_pa.is_finite() && reference_pa > 0.0) {
+            return Err(BulkError::Reference(reference_pa));
+        }
+        let geometries = bond_geometries(assembly)?;
+        let rest = Arms {
+            normal: PronyState::new(&prony),
+            shear: PronyState::new(&prony),
+        };
+        Ok(Self {
+            assembly,
+            arms: vec![rest; geometries.len()],
+            geometries,
+            prony,
+            reference_pa,
+            dissipated_j: 0.0,
+        })
+    }
+
+    /// The assembly with every spring at its incremental stiffness for a step of `dt_s`.
+    pub fn incremental(&self, dt_s: f64) -> Assembly {
+        let scale = self.prony.incremental_pa(dt_s) / self.reference_pa;
+        let mut a = self.assembly.clone();
+        for b in &mut a.bonds {
+            b.springs.kn_n_per_m *= scale;
+            b.springs.ks_n_per_m *= scale;
+        }
+        a
+    }
+
+    /// The history forces of a step of `dt_s` in global DOF order (N, N·m).
+    fn history_forces(&self, dt_s: f64) -> Vec<f64> {
+        let e_inc = self.prony.incremental_pa(dt_s);
+        let carried = |s: &PronyState| {
+            let decayed: f64 = self
+                .prony
+                .terms
+                .iter()
+                .zip(&s.arm_pa)
+                .map(|(t, h)| h * (-dt_s / t.tau_s).exp())
+                .sum();
+            (self.prony.equilibrium_pa - e_inc) * s.strain + decayed
+        };
+        let mut f = vec![0.0; self.assembly.dof_count()];
+        for ((bond, g), arms) in self
+            .assembly
+            .bonds
+            .iter()
+            .zip(&self.geometries)
+            .zip(&self.arms)
+        {
+            let per_pa_n = bond.springs.kn_n_per_m / self.reference_pa;
+            let per_pa_s = bond.springs.ks_n_per_m / self.reference_pa;
+            let fb = g.generalised_force(
+                per_pa_n * carried(&arms.normal),
+                per_pa_s * carried(&arms.shear),
+            );
+            for (k, d) in bond_dofs(bond.i, bond.j).into_iter().enumerate() {
+                f[d] += fb[k];
+            }
+        }
+        f
+    }
+
+    /// One step of `dt_s` (0 for a jump) to the prescribed displacements of `constraints`,
+    /// under external `loads`: solves K_inc·u = f − f_hist, then advances every arm with
+    /// its bond's opening increment.
+    pub fn step(
+        &mut self,
+        constraints: &Constraints,
+        loads: &Loads,
+        dt_s: f64,
+    ) -> Result<BulkStep, BulkError> {
+        let history = self.history_forces(dt_s);
+        let mut total = loads.clone();
+        for (l, h) in total.dof_n.iter_mut().zip(&history) {
+            *l -= h;
+        }
+        let incremental = self.incremental(dt_s);
+        // Its reactions are K_inc·u − (f − f_hist): the internal force with the history, less
+        // the external load.
+        let solution = crate::linear::solve(&incremental, constraints, &total)?;
+        let mut stored_j = 0.0;
+        for ((bond, g), arms) in self
+            .assembly
+            .bonds
+            .iter()
+            .zip(&self.geometries)
+            .zip(self.arms.iter_mut())
+        {
+            let q: BondVector =
+                std::array::from_fn(|k| solution.displacement[bond_dofs(bond.i, bond.j)[k]]);
+            let r = g.linear(&q);
+            let (per_pa_n, per_pa_s) = (
+                bond.springs.kn_n_per_m / self.reference_pa,
+                bond.springs.ks_n_per_m / self.reference_pa,
+            );
+            for (state, now, per_pa) in [
+                (&mut arms.normal, r.normal_m, per_pa_n),
+                (&mut arms.shear, r.shear_m, per_pa_s),
+            ] {
+                let before = state.dissipated_j_m3;
+                state.advance(&self.prony, dt_s, now - state.strain);
+                self.dissipated_j += per_pa * (state.dissipated_j_m3 - before);
+                stored_j += per_pa * state.stored_j_m3(&self.prony);
+            }
+        }
+        Ok(BulkStep { solution, stored_j })
+    }
+}
