@@ -245,3 +245,95 @@ fn bad_series_and_shifts_name_the_field() {
             .contains("overflows")
     );
 }
+
+/// |E*| (Pa) and the phase angle (degrees) of a series at `frequency_hz`.
+fn dynamic(p: &Prony, frequency_hz: f64) -> (f64, f64) {
+    let w = 2.0 * std::f64::consts::PI * frequency_hz;
+    let (mut storage, mut loss) = (p.equilibrium_pa, 0.0);
+    for t in &p.terms {
+        let wt = w * t.tau_s;
+        storage += t.modulus_pa * wt * wt / (1.0 + wt * wt);
+        loss += t.modulus_pa * wt / (1.0 + wt * wt);
+    }
+    (storage.hypot(loss), loss.atan2(storage).to_degrees())
+}
+
+#[test]
+fn a_dynamic_modulus_table_gives_back_its_series() {
+    use fracfit_dem::viscoelastic::fit::{DynamicPoint, fit_dynamic};
+    // A master curve over 10⁻⁴–10⁴ Hz, three rows a decade, of a smooth spectrum (33 arms
+    // four a decade, log-normal about 3 s, glassy ≈ 20 GPa): a mixture's, unlike a few
+    // isolated arms, whose loss peaks a grid of two a decade cannot place.
+    let terms: Vec<PronyTerm> = (0..=32)
+        .map(|k| {
+            let log_tau = -3.0 + f64::from(k) / 4.0;
+            let z = (log_tau - 0.5) / 1.5;
+            PronyTerm {
+                modulus_pa: 1.33e9 * (-0.5 * z * z).exp(),
+                tau_s: 10f64.powf(log_tau),
+            }
+        })
+        .collect();
+    let truth = Prony::new(0.1e9, terms).expect("smooth spectrum");
+    let table: Vec<DynamicPoint> = (0..=24)
+        .map(|k| {
+            let frequency_hz = 10f64.powf(-4.0 + f64::from(k) / 3.0);
+            let (modulus_pa, phase_deg) = dynamic(&truth, frequency_hz);
+            DynamicPoint {
+                frequency_hz,
+                modulus_pa,
+                phase_deg,
+            }
+        })
+        .collect();
+    let fitted = fit_dynamic(&table, 2).expect("fit");
+    let mut worst = (0.0_f64, 0.0_f64);
+    for row in &table {
+        let (m, ph) = dynamic(&fitted, row.frequency_hz);
+        worst.0 = worst.0.max((m / row.modulus_pa - 1.0).abs());
+        worst.1 = worst.1.max((ph - row.phase_deg).abs());
+    }
+    // Its relaxation modulus over the table's span of times, 1/(2π·10⁴ Hz) to 1/(2π·10⁻⁴ Hz).
+    let mut worst_e = 0.0_f64;
+    for k in 0..=14 {
+        let t = 10f64.powf(-4.0 + 0.5 * f64::from(k));
+        let (a, b) = (fitted.relaxation_pa(t), truth.relaxation_pa(t));
+        worst_e = worst_e.max((a / b - 1.0).abs());
+    }
+    println!(
+        "{} terms: |E*| within {:.2} %, phase within {:.2}°, E(t) within {:.2} %",
+        fitted.terms.len(),
+        100.0 * worst.0,
+        worst.1,
+        100.0 * worst_e
+    );
+    assert!(worst.0 < 0.005, "|E*| off by {}", worst.0);
+    assert!(worst.1 < 0.2, "phase off by {}°", worst.1);
+    assert!(worst_e < 0.01, "E(t) off by {worst_e}");
+    assert!(
+        fitted
+            .terms
+            .iter()
+            .all(|t| t.modulus_pa > 0.0 && t.tau_s > 0.0)
+    );
+}
+
+#[test]
+fn a_bad_dynamic_modulus_table_is_refused_naming_the_row() {
+    use fracfit_dem::viscoelastic::fit::{DynamicPoint, fit_dynamic};
+    let row = |frequency_hz, modulus_pa, phase_deg| DynamicPoint {
+        frequency_hz,
+        modulus_pa,
+        phase_deg,
+    };
+    let good = row(1.0, 1e9, 30.0);
+    for (table, says) in [
+        (vec![good], "at least 2 rows"),
+        (vec![good, row(-1.0, 1e9, 30.0)], "row 1: frequency_hz"),
+        (vec![good, row(10.0, f64::NAN, 30.0)], "row 1: modulus"),
+        (vec![row(10.0, 1e9, 95.0), good], "row 0: phase_deg"),
+    ] {
+        let e = fit_dynamic(&table, 2).expect_err("refused").to_string();
+        assert!(e.contains(says), "{e}");
+    }
+}

@@ -5,13 +5,14 @@
 //! the elastic reaction per metre times the Prony series' hereditary stress for that
 //! displacement history over E_ref, in closed form. The bulk steps with constant
 //! incremental springs and carries its history as a load, so it must agree to the solve's
-//! precision, far inside 1 %; and its energy account must close.
+//! precision, far inside 1 %; its energy account must close; and a colder strip must be the
+//! reference one pulled faster by the shift factor a_T (time–temperature superposition).
 
 use fracfit_dem::constraints::{Component, Constraints, Loads};
 use fracfit_dem::elastic::SpringStiffness;
 use fracfit_dem::model::{Assembly, Bond, Particles};
 use fracfit_dem::viscoelastic::bulk::Bulk;
-use fracfit_dem::viscoelastic::{Prony, PronyTerm, hereditary_stress_pa};
+use fracfit_dem::viscoelastic::{Prony, PronyTerm, Shift, hereditary_stress_pa};
 
 /// Columns and rows of the square lattice.
 const COLUMNS: usize = 16;
@@ -93,8 +94,13 @@ fn end_reaction_n(reaction: &[f64]) -> f64 {
 /// the reaction and what the closed form says, with the work done on the end, the energy
 /// stored and the energy dissipated at the last.
 fn run(points: &[(f64, f64)]) -> (Vec<(f64, f64, f64)>, f64, f64, f64) {
+    run_with(&asphalt(), points)
+}
+
+/// [`run`] with another series.
+fn run_with(prony: &Prony, points: &[(f64, f64)]) -> (Vec<(f64, f64, f64)>, f64, f64, f64) {
     let a = strip();
-    let prony = asphalt();
+    let prony = prony.clone();
     let loads = Loads::none(a.particles.len(), 0);
     // The elastic reaction per metre of end displacement at the reference springs.
     let unit = fracfit_dem::linear::solve(&a, &pulled(&a, 1.0), &loads).expect("elastic");
@@ -193,4 +199,33 @@ fn the_strips_energy_account_closes_with_the_viscous_dissipation() {
     );
     assert!(dissipated_j > 0.1 * work_j, "the arms dissipate");
     assert!(gap < 1e-3, "energy gap {gap}");
+}
+
+#[test]
+fn a_colder_strip_is_the_reference_strip_pulled_faster_by_a_t() {
+    // WLF about −12 °C; the strip at −24 °C, 0.1 mm at 5 µm/s, against the reference series
+    // at 5 µm/s × a_T: the same force at every end displacement.
+    let shift = Shift::Wlf {
+        c1: 19.0,
+        c2_k: 92.0,
+        reference_c: -12.0,
+    };
+    let a_t = shift.factor(-24.0).expect("a_T");
+    assert!(a_t > 100.0, "colder relaxes slower: a_T {a_t}");
+    let rate_m_per_s = 5e-6;
+    let ends: Vec<f64> = (1..=40).map(|k| 2.5e-6 * f64::from(k)).collect();
+    let cold: Vec<(f64, f64)> = ends.iter().map(|&u| (u / rate_m_per_s, u)).collect();
+    let fast: Vec<(f64, f64)> = ends
+        .iter()
+        .map(|&u| (u / (rate_m_per_s * a_t), u))
+        .collect();
+    let (cold, ..) = run_with(&asphalt().shifted(a_t), &cold);
+    let (fast, ..) = run_with(&asphalt(), &fast);
+    let worst = cold
+        .iter()
+        .zip(&fast)
+        .map(|(c, f)| (c.1 - f.1).abs() / f.1.abs())
+        .fold(0.0, f64::max);
+    println!("a_T = {a_t:.1}: worst {worst:.2e} between the cold and the fast strip");
+    assert!(worst < 1e-9, "worst relative difference {worst}");
 }

@@ -16,6 +16,7 @@
 //! operator built with it stays valid, and the arms' history enters as a load.
 
 pub mod bulk;
+pub mod fit;
 mod shift;
 
 pub use shift::Shift;
@@ -57,6 +58,9 @@ pub enum ViscoelasticError {
     /// A time–temperature shift that cannot be evaluated at the test temperature.
     #[error("shift: {0}")]
     Shift(String),
+    /// A dynamic-modulus table that cannot be fitted.
+    #[error("dynamic modulus table: {0}")]
+    Table(String),
 }
 
 /// A generalized Maxwell model: E(t) = E∞ + Σ Eᵢ·e^(−t/τᵢ).
@@ -112,8 +116,9 @@ impl Prony {
                 .sum::<f64>()
     }
 
-    /// The same series with every relaxation time divided by a_T (a time–temperature
-    /// shift: a test at temperature T sees the reference material at a rate × a_T).
+    /// The same series with every relaxation time multiplied by a_T (a time–temperature
+    /// shift: colder, a_T > 1 and the material relaxes slower; a test at temperature T and
+    /// rate r sees the reference material at rate r·a_T).
     pub fn shifted(&self, a_t: f64) -> Self {
         Self {
             equilibrium_pa: self.equilibrium_pa,
