@@ -248,14 +248,8 @@ fn bad_series_and_shifts_name_the_field() {
 
 /// |E*| (Pa) and the phase angle (degrees) of a series at `frequency_hz`.
 fn dynamic(p: &Prony, frequency_hz: f64) -> (f64, f64) {
-    let w = 2.0 * std::f64::consts::PI * frequency_hz;
-    let (mut storage, mut loss) = (p.equilibrium_pa, 0.0);
-    for t in &p.terms {
-        let wt = w * t.tau_s;
-        storage += t.modulus_pa * wt * wt / (1.0 + wt * wt);
-        loss += t.modulus_pa * wt / (1.0 + wt * wt);
-    }
-    (storage.hypot(loss), loss.atan2(storage).to_degrees())
+    let d = fracfit_dem::viscoelastic::fit::dynamic_point(p, frequency_hz);
+    (d.modulus_pa, d.phase_deg)
 }
 
 #[test]

@@ -6,6 +6,7 @@ mod bench;
 mod calibrate;
 mod healthcheck;
 mod plot;
+mod prony;
 mod serve;
 mod simulate;
 mod validate;
@@ -69,6 +70,13 @@ enum Command {
     Token(TokenCommand),
     /// Ask a running server's `/healthz`: exit 0 if it is healthy (the Docker HEALTHCHECK).
     Healthcheck(healthcheck::HealthcheckArgs),
+    /// Fit a Prony series (E∞ and Maxwell arms Eᵢ, τᵢ) to a dynamic-modulus table.
+    ///
+    /// Reads |E*| (MPa) and the phase angle (degrees) against frequency (Hz), the output of a
+    /// dynamic-modulus test's master curve (AASHTO T 342), and prints the arms (GPa, s) with
+    /// the fit's largest errors. Relaxation times are fixed per decade over the table's span;
+    /// the moduli come from non-negative least squares.
+    Prony(prony::PronyArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -89,6 +97,7 @@ fn main() -> ExitCode {
         Command::MigrateStore(args) => serve::migrate(&args),
         Command::Token(TokenCommand::Create(args)) => serve::add_token(&args),
         Command::Healthcheck(args) => healthcheck::run(&args),
+        Command::Prony(args) => prony::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

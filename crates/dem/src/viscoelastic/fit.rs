@@ -25,6 +25,23 @@ pub struct DynamicPoint {
     pub phase_deg: f64,
 }
 
+/// The dynamic modulus |E*| and phase angle of `prony` at `frequency_hz`:
+/// E′ = E∞ + Σ Eᵢω²τᵢ²/(1 + ω²τᵢ²), E″ = Σ Eᵢωτᵢ/(1 + ω²τᵢ²).
+pub fn dynamic_point(prony: &Prony, frequency_hz: f64) -> DynamicPoint {
+    let w = 2.0 * std::f64::consts::PI * frequency_hz;
+    let (mut storage, mut loss) = (prony.equilibrium_pa, 0.0);
+    for t in &prony.terms {
+        let wt = w * t.tau_s;
+        storage += t.modulus_pa * wt * wt / (1.0 + wt * wt);
+        loss += t.modulus_pa * wt / (1.0 + wt * wt);
+    }
+    DynamicPoint {
+        frequency_hz,
+        modulus_pa: storage.hypot(loss),
+        phase_deg: loss.atan2(storage).to_degrees(),
+    }
+}
+
 /// Fits a Prony series to `points` with `per_decade` relaxation times a decade.
 pub fn fit_dynamic(points: &[DynamicPoint], per_decade: usize) -> Result<Prony, ViscoelasticError> {
     let bad = |why: String| Err(ViscoelasticError::Table(why));
