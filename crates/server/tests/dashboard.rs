@@ -307,6 +307,25 @@ async fn dashboard_uploads_calibrates_plots_and_cancels_in_a_real_browser() {
         costs.len() >= 2 && costs.windows(2).all(|w| w[1] <= w[0]),
         "{costs:?}"
     );
+    // Its log axis over a narrow range once read "1.2e+0" at every tick: each tick differs.
+    let ticks = c
+        .execute(
+            "return [...document.querySelectorAll('#cost-plot .y-tick')].map(t => t.textContent);",
+            vec![],
+        )
+        .await
+        .expect("ticks");
+    let ticks: Vec<&str> = ticks
+        .as_array()
+        .expect("an array")
+        .iter()
+        .filter_map(Value::as_str)
+        .collect();
+    let distinct: std::collections::HashSet<&str> = ticks.iter().copied().collect();
+    assert!(
+        ticks.len() == 6 && distinct.len() == 6,
+        "regression: the cost plot's log ticks read alike: {ticks:?}"
+    );
     screenshot(&c, "job-replicates.png").await;
 
     // Specimens of two scenes: the stored DC(T) curve and a beam's (a scaled copy stands in),
