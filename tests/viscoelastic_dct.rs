@@ -196,10 +196,7 @@ fn bad_viscoelastic_input_is_refused_naming_the_field() {
             viscoelastic(&good, &["loading.temperature_c=-300"]),
             "loading.temperature_c",
         ),
-        (
-            viscoelastic(&good, &["solver.level=reduced"]),
-            "solver.level",
-        ),
+        (viscoelastic(&good, &["solver.level=lazy"]), "solver.level"),
         (
             viscoelastic(&good, &["fracture_region=everywhere"]),
             "fracture_region",

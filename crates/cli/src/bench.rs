@@ -1,5 +1,6 @@
 //! `fracfit bench`: every solver level on the homogeneous DC(T) (and, without `--quick`, on
-//! the `"everywhere"` region and the heterogeneous case 2), speed against error; with
+//! the `"everywhere"` region and the heterogeneous case 2), the viscoelastic DC(T) against
+//! its elastic twin ([`viscoelastic`]), speed against error; with
 //! `--convergence`, both specimens over the particle radius instead ([`convergence`]).
 //!
 //! Errors are against the most faithful level that ran, and the table says which: the
@@ -7,6 +8,7 @@
 //! then over that range), else the full quasi-static level.
 
 mod convergence;
+mod viscoelastic;
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -34,7 +36,8 @@ pub struct BenchArgs {
     #[arg(long, value_name = "MM")]
     pub explicit_cmod_mm: Option<f64>,
     /// Run only this group: `ligament` (the homogeneous DC(T) levels), `everywhere` (its
-    /// `"everywhere"` region at R = 1.0 mm) or `heterogeneous` (case 2 at R = 0.7 mm).
+    /// `"everywhere"` region at R = 1.0 mm), `heterogeneous` (case 2 at R = 0.7 mm) or
+    /// `viscoelastic` (the viscoelastic DC(T) and its elastic twin, full and reduced).
     #[arg(long, value_name = "GROUP")]
     pub only: Option<String>,
     /// Instead of the levels: both specimens' peak, CMOD at peak and initial slope at
@@ -257,15 +260,18 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     }
     let only = args.only.as_deref();
     if let Some(g) = only
-        && !["ligament", "everywhere", "heterogeneous"].contains(&g)
+        && !GROUPS.contains(&g)
     {
-        anyhow::bail!("--only: {g:?} is not a group (ligament, everywhere or heterogeneous)");
+        anyhow::bail!("--only: {g:?} is not a group ({})", GROUPS.join(", "));
     }
     let wants = |g: &str| only.is_none_or(|o| o == g);
     let mut groups = Vec::new();
     for &r in radii {
         if wants("ligament") {
             groups.push(ligament_group(r, explicit_mm)?);
+        }
+        if wants("viscoelastic") {
+            groups.extend(viscoelastic::groups(r)?);
         }
         if r == 1.0 && (!args.quick || only.is_some()) {
             if wants("everywhere") {
@@ -287,8 +293,12 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     }
     print_table(&rows);
     print_ratios(&rows, explicit_mm);
+    viscoelastic::print_ratios(&rows);
     Ok(())
 }
+
+/// What `--only` takes.
+const GROUPS: [&str; 4] = ["ligament", "everywhere", "heterogeneous", "viscoelastic"];
 
 fn print_table(rows: &[Row]) {
     println!(

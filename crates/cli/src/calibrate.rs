@@ -36,8 +36,9 @@ pub struct CalibrateArgs {
     /// Override a field of every scene, e.g. `--set packing.radius_mm=1.0` (repeatable).
     #[arg(long = "set", value_name = "DOTTED.PATH=VALUE")]
     pub set: Vec<String>,
-    /// Parameters to fit: strength, fracture_energy, youngs_modulus, softening_shape; in a
-    /// heterogeneous scene also a phase's own, as phase.quantity (mastic.strength, …).
+    /// Parameters to fit: strength, fracture_energy, youngs_modulus, softening_shape; with a
+    /// viscoelastic bulk relaxation_time_scale; in a heterogeneous scene also a phase's own,
+    /// as phase.quantity (mastic.strength, …).
     #[arg(long, default_value = defaults::FIT)]
     pub fit: String,
     /// With several `--scene`s: parameters (of `--fit`) free in each scene, one value per

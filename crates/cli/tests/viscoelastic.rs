@@ -23,7 +23,8 @@ fn simulate_a_viscoelastic_dct_reports_its_temperature_rate_and_viscous_dissipat
     let viscous = v["energy"]["viscous_j"].as_f64().expect("viscous_j");
     assert!(viscous > 0.0, "{v}");
     assert!(v["energy_balance_error"].as_f64().is_some_and(|e| e < 0.01));
-    assert_eq!(v["solver"], "quasi-static full");
+    // "auto" on a ligament: the reduced level, which condenses once per time step.
+    assert_eq!(v["solver"], "quasi-static reduced");
     let out = fracfit(&["simulate", &scene, "--set", "packing.radius_mm=1.5"]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(
@@ -48,7 +49,7 @@ fn simulate_refuses_a_bad_prony_series_naming_the_field() {
             "material.viscoelastic.shift.activation_j_mol=1e9",
             "material.viscoelastic.shift",
         ),
-        ("solver.level=reduced", "solver.level"),
+        ("solver.level=lazy", "solver.level"),
     ] {
         let out = fracfit(&["simulate", &scene, "--set", set]);
         let stderr = String::from_utf8_lossy(&out.stderr);

@@ -247,6 +247,15 @@ async fn malformed_requests_get_the_right_4xx_problem_and_change_nothing() {
             422,
             Some("fit"),
         ),
+        // The default scene's bulk is elastic: it has no relaxation times to scale.
+        bad(
+            post.clone(),
+            cal,
+            "application/json",
+            calibration_case(id, json!({"fit": ["strength", "relaxation_time_scale"]})),
+            422,
+            Some("fit"),
+        ),
         bad(
             post.clone(),
             cal,
@@ -441,6 +450,14 @@ fn viscoelastic_cases(post: &Method) -> Vec<common::refusals::Bad> {
             ]),
             422,
             Some("scene.material.viscoelastic.shift"),
+        ),
+        bad(
+            post.clone(),
+            "/v1/simulations",
+            "application/json",
+            sim(&["material.viscoelastic.relaxation_time_scale=0"]),
+            422,
+            Some("scene.material.viscoelastic.relaxation_time_scale"),
         ),
     ]
 }

@@ -126,6 +126,9 @@ fn solve_reduced(
     cache: &mut CondensationCache,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Solved, SimulateError> {
+    if let Some(bulk) = scene.bulk()? {
+        return solve_reduced_viscous(scene, &bulk, progress);
+    }
     let everywhere = scene.fracture_region == crate::scene::FractureRegion::Everywhere;
     let mut growth = Growth {
         half_width_m: mm(scene.solver.band_mm),
@@ -186,6 +189,23 @@ fn solve_reduced(
         }
     }
     Err(SceneError::field("solver.max_growth_rounds", "must be at least 1").into())
+}
+
+/// The reduced level over a viscoelastic bulk: condensed once per time step, in the run (a
+/// scene's bulk never has a fracture region to grow).
+fn solve_reduced_viscous(
+    scene: &Scene,
+    bulk: &fracfit_dem::viscoelastic::bulk::BulkSpec,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Solved, SimulateError> {
+    let model = build(scene)?;
+    let settings = settings(scene, &model);
+    let mut level = reduced::ViscousReducedLevel::new(&model.problem(), bulk, settings.max_step_m)?;
+    let run = quasi_static::drive(&mut level, &model.elements, &settings, progress)?;
+    Ok(Solved {
+        setup_s: level.condensing_s(),
+        ..Solved::once(model, run, None)
+    })
 }
 
 /// Solver settings from the scene (SI).

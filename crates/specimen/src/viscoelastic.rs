@@ -36,6 +36,14 @@ pub struct ViscoelasticSpec {
     /// at every temperature.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shift: Option<Shift>,
+    /// A factor on every relaxation time (–), on top of the shift: what a calibration can
+    /// fit (`relaxation_time_scale`) where the series came from another mix or test.
+    #[serde(default = "unit_scale")]
+    pub relaxation_time_scale: f64,
+}
+
+fn unit_scale() -> f64 {
+    1.0
 }
 
 const FIELD: &str = "material.viscoelastic";
@@ -83,7 +91,16 @@ impl ViscoelasticSpec {
         reference_gpa: f64,
         cmod_rate_mm_per_s: f64,
     ) -> Result<BulkSpec, SceneError> {
-        let prony = self.prony()?.shifted(self.shift_factor(temperature_c)?);
+        let scale = self.relaxation_time_scale;
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(SceneError::field(
+                format!("{FIELD}.relaxation_time_scale"),
+                format!("must be a positive finite number, got {scale}"),
+            ));
+        }
+        let prony = self
+            .prony()?
+            .shifted(self.shift_factor(temperature_c)? * scale);
         if prony
             .terms
             .iter()

@@ -29,6 +29,8 @@ pub enum Param {
     KinkOpeningRatio,
     /// Bilinear softening: force at the kink over the strength (–).
     KinkForceRatio,
+    /// A factor on a viscoelastic bulk's relaxation times (–), on top of the shift.
+    RelaxationTimeScale,
     /// One phase's own value in a heterogeneous scene (the others stay).
     Phase(PhaseName, PhaseValue),
 }
@@ -42,12 +44,13 @@ impl Param {
             Self::YoungsModulus => "youngs_modulus_gpa",
             Self::KinkOpeningRatio => "softening_kink_opening_ratio",
             Self::KinkForceRatio => "softening_kink_force_ratio",
+            Self::RelaxationTimeScale => "relaxation_time_scale",
             Self::Phase(p, v) => PHASE_KEYS[p as usize][v as usize],
         }
     }
 
     /// Parses a `--fit` list: `strength`, `fracture_energy`, `youngs_modulus`,
-    /// `softening_shape` (both kink ratios), a phase's own `phase.quantity`
+    /// `softening_shape` (both kink ratios), `relaxation_time_scale`, a phase's own `phase.quantity`
     /// (`mastic.strength`, `interface.fracture_energy`, …), or any key.
     pub fn parse_list(text: &str) -> Result<Vec<Self>, CalibError> {
         let mut out = Vec::new();
@@ -65,12 +68,13 @@ impl Param {
                 "softening_shape" => &[Self::KinkOpeningRatio, Self::KinkForceRatio],
                 "softening_kink_opening_ratio" => &[Self::KinkOpeningRatio],
                 "softening_kink_force_ratio" => &[Self::KinkForceRatio],
+                "relaxation_time_scale" => &[Self::RelaxationTimeScale],
                 other => {
                     return Err(CalibError::field(
                         "fit",
                         format!(
                             "unknown parameter '{other}' (use strength, fracture_energy, \
-                             youngs_modulus, softening_shape, or phase.quantity such as \
+                             youngs_modulus, softening_shape, relaxation_time_scale, or phase.quantity such as \
                              mastic.strength)"
                         ),
                     ));
@@ -142,6 +146,11 @@ impl Param {
             Self::YoungsModulus => m.youngs_modulus_gpa,
             Self::KinkOpeningRatio => m.softening_kink.opening_ratio,
             Self::KinkForceRatio => m.softening_kink.force_ratio,
+            // Outside a viscoelastic scene: refused by `Space::new`.
+            Self::RelaxationTimeScale => m
+                .viscoelastic
+                .as_ref()
+                .map_or(f64::NAN, |v| v.relaxation_time_scale),
             // A phase value outside a heterogeneous scene: refused by `Space::new`.
             Self::Phase(..) => f64::NAN,
         }
@@ -163,7 +172,10 @@ impl Param {
         }
         let old = self.get(scene);
         if let Some(micro) = scene.microstructure.as_mut()
-            && !self.is_ratio()
+            && matches!(
+                self,
+                Self::Strength | Self::FractureEnergy | Self::YoungsModulus
+            )
         {
             let factor = if old > 0.0 { value / old } else { 1.0 };
             for (_, p) in micro.phases.named_mut() {
@@ -182,13 +194,27 @@ impl Param {
             Self::YoungsModulus => m.youngs_modulus_gpa = value,
             Self::KinkOpeningRatio => m.softening_kink.opening_ratio = value,
             Self::KinkForceRatio => m.softening_kink.force_ratio = value,
+            Self::RelaxationTimeScale => {
+                if let Some(v) = m.viscoelastic.as_mut() {
+                    v.relaxation_time_scale = value;
+                }
+            }
             Self::Phase(..) => {}
         }
     }
 
-    /// Why `scene` cannot take this parameter, if it cannot: a phase's value needs a
-    /// heterogeneous scene, and its modulus one that the phase states.
+    /// Why `scene` cannot take this parameter, if it cannot: the relaxation times need a
+    /// viscoelastic bulk, a phase's value a heterogeneous scene, and its modulus one that
+    /// the phase states.
     fn refused_by(self, scene: &Scene) -> Option<String> {
+        if self == Self::RelaxationTimeScale {
+            return scene.material.viscoelastic.is_none().then(|| {
+                format!(
+                    "{} needs a viscoelastic bulk (material.viscoelastic); this scene's is elastic",
+                    self.key()
+                )
+            });
+        }
         let Self::Phase(p, v) = self else {
             return None;
         };
@@ -218,13 +244,15 @@ impl Param {
             .then(|| format!("{} needs material.softening = \"bilinear\"", self.key()))
     }
 
-    /// Default bounds about an initial guess: ×/÷ 4 for material values (×/÷ 3 for E), and
+    /// Default bounds about an initial guess: ×/÷ 4 for material values (×/÷ 3 for E, ×/÷ 10
+    /// for the relaxation times, which a series from another mix can miss by a decade), and
     /// (0.02, 0.98) for ratios.
     pub fn default_bounds(self, initial: f64) -> (f64, f64) {
         match self {
             Self::YoungsModulus | Self::Phase(_, PhaseValue::YoungsModulus) => {
                 (initial / 3.0, initial * 3.0)
             }
+            Self::RelaxationTimeScale => (initial / 10.0, initial * 10.0),
             p if p.is_ratio() => (0.02, 0.98),
             _ => (initial / 4.0, initial * 4.0),
         }

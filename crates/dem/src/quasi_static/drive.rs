@@ -59,6 +59,12 @@ pub trait Level {
     fn follows_paths(&self) -> bool {
         true
     }
+    /// The CMOD step the level takes when the step control asks for `step_m` (m): the reduced
+    /// level with a viscoelastic bulk condenses once per Δt, so it keeps its steps on a
+    /// ladder. The last step to the largest CMOD is taken as asked.
+    fn admissible_step_m(&self, step_m: f64) -> f64 {
+        step_m
+    }
     /// Iterations a step may take and still let the next step grow and keep the factor. A
     /// Newton level converges in a few; the secant iteration converges linearly, in about
     /// ten, and counting it as struggling kept its steps at the first step's size.

@@ -58,13 +58,7 @@ impl<'a> FullLevel<'a> {
     /// stiffness for that Δt (refactored once it moves 10 % from the
     /// factor's) and the arms' history is a load.
     pub fn viscoelastic(problem: &Problem<'a>, spec: &BulkSpec) -> Result<Self, DemError> {
-        crate::error::require_positive("cmod_rate", spec.cmod_rate_m_per_s)?;
-        let bulk = Bulk::new(problem.assembly, spec.prony.clone(), spec.reference_pa).map_err(
-            |e| match e {
-                crate::viscoelastic::bulk::BulkError::Solve(e) => e,
-                other => DemError::invalid("reference_modulus", other.to_string()),
-            },
-        )?;
+        let bulk = spec.bulk(problem.assembly)?;
         let mut level = Self::new(problem)?;
         level.viscous = Some(Viscous {
             bulk,
@@ -81,19 +75,7 @@ impl<'a> FullLevel<'a> {
         let Some(v) = &mut self.viscous else {
             return Ok(None);
         };
-        let Control::Cmod { target_m } = control else {
-            return Err(StepFailure::Error(DemError::invalid(
-                "control",
-                "a viscoelastic bulk steps under CMOD control only",
-            )));
-        };
-        let dt_s = (target_m - v.cmod_m) / v.rate_m_per_s;
-        if dt_s.is_nan() || dt_s <= 0.0 {
-            return Err(StepFailure::Error(DemError::invalid(
-                "control",
-                format!("the CMOD step to {target_m} m is no step forward in time"),
-            )));
-        }
+        let dt_s = time_step_s(control, v.cmod_m, v.rate_m_per_s)?;
         let scale = v.bulk.scale(dt_s);
         if (scale / v.factored_scale - 1.0).abs() > REFACTOR_SCALE_CHANGE {
             // The incremental stiffness has moved far from the factor's.
@@ -207,6 +189,28 @@ impl Level for FullLevel<'_> {
             })
         })
     }
+}
+
+/// The time step of a CMOD step under `control` from `from_cmod_m` at `rate_m_per_s` (s).
+pub(crate) fn time_step_s(
+    control: &Control,
+    from_cmod_m: f64,
+    rate_m_per_s: f64,
+) -> Result<f64, StepFailure> {
+    let Control::Cmod { target_m } = control else {
+        return Err(StepFailure::Error(DemError::invalid(
+            "control",
+            "a viscoelastic bulk steps under CMOD control only",
+        )));
+    };
+    let dt_s = (target_m - from_cmod_m) / rate_m_per_s;
+    if dt_s.is_nan() || dt_s <= 0.0 {
+        return Err(StepFailure::Error(DemError::invalid(
+            "control",
+            format!("the CMOD step to {target_m} m is no step forward in time"),
+        )));
+    }
+    Ok(dt_s)
 }
 
 /// [`Level::easy_iterations`] of the full level's secant iteration.

@@ -23,6 +23,7 @@ pub use drive::{
     run_viscoelastic,
 };
 pub use full::FullLevel;
+pub(crate) use full::time_step_s;
 pub use path_following::{Control, SnapBack};
 
 use crate::DOFS_PER_PARTICLE;

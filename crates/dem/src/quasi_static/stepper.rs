@@ -158,7 +158,12 @@ impl<'a> Stepper<'a> {
         let last = self.last();
         match self.mode {
             Mode::Cmod => {
-                let step = self.h.min(self.settings.max_cmod_m - last.cmod_m);
+                let remaining_m = self.settings.max_cmod_m - last.cmod_m;
+                let step = if self.h >= remaining_m {
+                    remaining_m
+                } else {
+                    level.admissible_step_m(self.h).min(remaining_m)
+                };
                 let target_m = last.cmod_m + step;
                 Some((Control::Cmod { target_m }, step))
             }

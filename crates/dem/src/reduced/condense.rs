@@ -10,7 +10,7 @@ use crate::element::{Element, ElementState};
 use crate::error::DemError;
 use crate::factor::Factor;
 use crate::quasi_static::iteration::GaugeVector;
-use crate::quasi_static::system::System;
+use crate::quasi_static::system::{BulkLoad, System};
 use crate::quasi_static::{Problem, load_and_gauge};
 
 use super::operator::Operator;
@@ -67,6 +67,16 @@ pub(crate) fn sparse_dot(b: &[(usize, f64)], x: &[f64]) -> f64 {
 impl Nominal {
     /// Factors K0 of a problem (one sparse Cholesky and one solve).
     pub fn new(problem: &Problem<'_>) -> Result<Self, DemError> {
+        Self::with_bulk_scale(problem, None)
+    }
+
+    /// Factors K0 with the elastic bonds' springs multiplied by `bulk_scale` and the elements
+    /// nominal: a viscoelastic bulk's incremental stiffness over one Δt
+    /// ([`crate::viscoelastic::bulk::Bulk::scale`]).
+    pub(crate) fn with_bulk_scale(
+        problem: &Problem<'_>,
+        bulk_scale: Option<f64>,
+    ) -> Result<Self, DemError> {
         faer::set_global_parallelism(faer::Par::Seq);
         if problem
             .constraints
@@ -79,7 +89,11 @@ impl Nominal {
                 "the reduced level needs every prescribed displacement to be zero",
             ));
         }
-        let system = System::new(problem.assembly, problem.elements, problem.constraints)?;
+        let mut system = System::new(problem.assembly, problem.elements, problem.constraints)?;
+        system.bulk = bulk_scale.map(|scale| BulkLoad {
+            scale,
+            history_n: Vec::new(),
+        });
         let (load, gauge) = load_and_gauge(&system, problem)?;
         let nominal: Vec<Response> = problem
             .elements
@@ -157,6 +171,14 @@ impl Nominal {
                 c.iter_mut().for_each(|v| *v *= self.compliance_scale);
             }
         }
+    }
+
+    /// K0⁻¹f of a load `f` in global DOF order, in unknown space (one sparse solve).
+    pub(crate) fn solve_global(&self, f: &[f64]) -> Vec<f64> {
+        let mut cols = [self.map.reduce(f)];
+        self.solve(&mut cols);
+        let [x] = cols;
+        x
     }
 
     /// c0 = gᵀK0⁻¹e and β0 = eᵀK0⁻¹e.
@@ -306,7 +328,16 @@ impl Condensed {
 
 /// Condenses a problem onto all its elements: 2M + 1 solves with K0 (M elements).
 pub fn condense(problem: &Problem<'_>) -> Result<Condensed, DemError> {
-    let nominal = Nominal::new(problem)?;
+    condense_with_bulk_scale(problem, None)
+}
+
+/// [`condense`] with the elastic bonds' springs multiplied by `bulk_scale`
+/// ([`Nominal::with_bulk_scale`]).
+pub(crate) fn condense_with_bulk_scale(
+    problem: &Problem<'_>,
+    bulk_scale: Option<f64>,
+) -> Result<Condensed, DemError> {
+    let nominal = Nominal::with_bulk_scale(problem, bulk_scale)?;
     let vars: Vec<usize> = (0..2 * problem.elements.len()).collect();
     Ok(Condensed {
         operator: nominal.operator(&vars),

@@ -37,6 +37,19 @@ pub(crate) struct ActiveSet {
     pub unconverged: Option<(Vec<f64>, Vec<ElementState>)>,
 }
 
+/// What a viscoelastic bulk's history load f_h adds to the condensed relations: with
+/// h = K0⁻¹f_h, δ = P·α − A·G − Bᵀh, CMOD = P·c0 − γᵀG − gᵀh and Δ = P·β0 − αᵀG − eᵀh.
+/// Constant over a step, so the linearisation is the elastic one.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub(crate) struct HistoryOffset {
+    /// Bᵀh, per element variable (m).
+    pub delta_m: Vec<f64>,
+    /// gᵀh (m).
+    pub cmod_m: f64,
+    /// eᵀh (m).
+    pub load_point_m: f64,
+}
+
 /// Element forces, 2×2 iteration blocks (∂F/∂δ − D0) and trial states at δ.
 struct Eval {
     force: Vec<f64>,
@@ -143,12 +156,14 @@ fn evaluate(
 }
 
 impl ActiveSet {
-    /// Newton (then secant with Anderson) iterations of one step on the operator `c`; the
-    /// residual is measured in force with the condensed nominal stiffnesses `scale`.
+    /// Newton (then secant with Anderson) iterations of one step on the operator `c`, with a
+    /// bulk's history `offset` if it has one; the residual is measured in force with the
+    /// condensed nominal stiffnesses `scale`. The bulk's energy is in the output's
+    /// `stored_j` for an elastic bulk only (a viscoelastic one's is its arms').
     pub(crate) fn iterate(
         &mut self,
         elements: &[Element],
-        c: &Operator,
+        (c, offset): (&Operator, Option<&HistoryOffset>),
         scale: &[f64],
         input: LevelInput<'_>,
     ) -> Result<LevelOutput, StepFailure> {
@@ -194,10 +209,15 @@ impl ActiveSet {
             // R1 = δ − Pα + A·G (over the active columns of G), R2 = P·c0 − γᵀG − c*
             // (or Σ δn − target over the followed bonds).
             let mut r1: Vec<f64> = (0..n).map(|i| delta[i] - p * c.alpha[i]).collect();
+            if let Some(h) = offset {
+                r1.iter_mut().zip(&h.delta_m).for_each(|(r, d)| *r += d);
+            }
             for &j in &vars {
                 axpy(&mut r1, g[j], c.column(j));
             }
-            let cmod_m = p * c.c0 - vars.iter().map(|&j| c.gamma[j] * g[j]).sum::<f64>();
+            let cmod_m = p * c.c0
+                - vars.iter().map(|&j| c.gamma[j] * g[j]).sum::<f64>()
+                - offset.map_or(0.0, |h| h.cmod_m);
             let (r2, r2_tolerance) = match &row {
                 Row::Cmod => (cmod_m - target_m, None),
                 Row::Dissipation(bonds, rates) => (
@@ -230,10 +250,15 @@ impl ActiveSet {
             let r2_tolerance =
                 r2_tolerance.unwrap_or(1e-9 * target_m.abs() + tolerance_n * c.c0.abs());
             if it > 0 && residual_n <= tolerance_n && r2.abs() <= r2_tolerance {
-                let load_point_m =
-                    p * c.beta0 - vars.iter().map(|&j| c.alpha[j] * g[j]).sum::<f64>();
-                let dgd: f64 = (0..n).map(|i| delta[i] * (g[i] + c.d0[i] * delta[i])).sum();
-                let bulk_j = 0.5 * (p * load_point_m - dgd);
+                let load_point_m = p * c.beta0
+                    - vars.iter().map(|&j| c.alpha[j] * g[j]).sum::<f64>()
+                    - offset.map_or(0.0, |h| h.load_point_m);
+                let bulk_j = if offset.is_some() {
+                    0.0
+                } else {
+                    let dgd: f64 = (0..n).map(|i| delta[i] * (g[i] + c.d0[i] * delta[i])).sum();
+                    0.5 * (p * load_point_m - dgd)
+                };
                 self.chord = chord;
                 return Ok(LevelOutput {
                     z: delta,

@@ -334,7 +334,7 @@ impl Level for LazyLevel<'_> {
             };
             let out = self
                 .iteration
-                .iterate(&self.sub, &self.op, &self.d0, sub_input)
+                .iterate(&self.sub, (&self.op, None), &self.d0, sub_input)
                 .map_err(|e| match e {
                     // Name the element by its index in the whole problem.
                     StepFailure::NotConverged {

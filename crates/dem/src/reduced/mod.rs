@@ -23,56 +23,61 @@ mod iteration;
 pub mod lazy;
 mod monitor;
 mod operator;
+mod viscous;
 mod woodbury;
 
 pub use condense::{Condensed, Nominal, condense};
 pub use lazy::{LazyLevel, LazyReport, LazySettings};
 pub use monitor::Monitor;
 pub use operator::Operator;
+pub use viscous::ViscousReducedLevel;
 
 use crate::element::{Element, ElementLaw, ElementState};
 use crate::error::DemError;
 use crate::quasi_static::iteration::StepFailure;
 use crate::quasi_static::{Level, LevelInput, LevelOutput};
-use iteration::ActiveSet;
+use iteration::{ActiveSet, HistoryOffset};
 
 /// The reduced level: iterates the elements of a condensed problem.
 #[derive(Debug)]
 pub struct ReducedLevel<'a> {
     condensed: &'a Condensed,
-    /// The operator iterated: the condensed one, with the nominal springs of failed, open
-    /// bonds taken out (rank-2 updates) so they leave the dense active-set system.
-    operator: std::borrow::Cow<'a, Operator>,
-    /// Bonds taken out of `operator`.
-    released: Vec<bool>,
+    /// The condensed operator with the nominal springs of failed, open bonds taken out, so
+    /// they leave the dense active-set system.
+    released: Released,
     elements: &'a [Element],
     /// Condensed bonds to watch, if any.
     pub monitor: Option<Monitor>,
     iteration: ActiveSet,
 }
 
+/// Whether `elements` match the condensed operator `d0` (strengths and works may differ).
+fn check_elements(d0: &[f64], elements: &[Element]) -> Result<(), DemError> {
+    let matches = elements.len() * 2 == d0.len()
+        && elements.iter().enumerate().all(|(m, e)| {
+            let (kn, ks) = e.nominal_stiffness();
+            // A rescaled operator (another E) matches to rounding.
+            let same = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs());
+            same(kn, d0[2 * m]) && same(ks, d0[2 * m + 1])
+        });
+    if matches {
+        Ok(())
+    } else {
+        Err(DemError::invalid(
+            "condensed",
+            "the elements do not match the condensed operator: condense again",
+        ))
+    }
+}
+
 impl<'a> ReducedLevel<'a> {
     /// A level over `elements`, which must be the condensed problem's elements, in order, with
     /// the same nominal stiffness (strengths and works may differ).
     pub fn new(condensed: &'a Condensed, elements: &'a [Element]) -> Result<Self, DemError> {
-        let d0 = &condensed.operator.d0;
-        let matches = elements.len() * 2 == condensed.size()
-            && elements.iter().enumerate().all(|(m, e)| {
-                let (kn, ks) = e.nominal_stiffness();
-                // A rescaled operator (another E) matches to rounding.
-                let same = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs());
-                same(kn, d0[2 * m]) && same(ks, d0[2 * m + 1])
-            });
-        if !matches {
-            return Err(DemError::invalid(
-                "condensed",
-                "the elements do not match the condensed operator: condense again",
-            ));
-        }
+        check_elements(&condensed.operator.d0, elements)?;
         Ok(Self {
             condensed,
-            operator: std::borrow::Cow::Borrowed(&condensed.operator),
-            released: vec![false; elements.len()],
+            released: Released::new(elements.len()),
             elements,
             monitor: None,
             iteration: ActiveSet::default(),
@@ -96,16 +101,10 @@ impl Level for ReducedLevel<'_> {
     }
 
     fn committed(&mut self, out: &LevelOutput) {
-        // The operator is copied from the condensed one only when a bond is first released.
-        // Not at a mechanism's edge, as at a retry: a pin contact of the DC(T) at R = 1.1 mm
-        // opened at the first step, its release left the pin all but free, and every later
-        // step diverged (10¹¹ N) at every step size.
-        let operator = &mut self.operator;
-        let newly = release_failed(
+        let newly = self.released.release(
+            &self.condensed.operator,
             self.elements,
             (&out.z, &out.states),
-            &mut self.released,
-            |vars| woodbury::release_keeping(operator.to_mut(), vars, MIN_KEPT_SHARE),
             ReleaseOf::FailedAndOpen,
         );
         if !newly.is_empty() {
@@ -128,52 +127,108 @@ impl Level for ReducedLevel<'_> {
     }
 
     fn solve_step(&mut self, input: LevelInput<'_>) -> Result<LevelOutput, StepFailure> {
-        // The residual in force with the condensed springs (a released bond's too).
-        let scale = &self.condensed.operator.d0;
-        let retry = LevelInput {
-            z: input.z.clone(),
-            control: input.control.clone(),
-            ..input
-        };
-        let failure = match self
-            .iteration
-            .iterate(self.elements, &self.operator, scale, input)
-        {
-            // Diverged or not, an iteration that pin contacts left open retries (below).
-            Err(StepFailure::NotConverged {
-                residual_n,
-                element,
-            }) => (residual_n, element),
-            done => return done,
-        };
-        // Contacts left open by the failed iteration are taken out of the operator and the
-        // step retried once: an open contact's variable is then no longer an ill-posed
-        // compatibility condition (1 − A·d0 ≈ 0 for a pin held by its contacts alone), on
-        // which the first step of the DC(T) at R = 0.7 mm stalled at 5 N of residual at
-        // every step size.
-        let newly = match self.iteration.unconverged.take() {
-            Some((z, states)) => {
-                let operator = &mut self.operator;
-                release_failed(
-                    self.elements,
-                    (&z, &states),
-                    &mut self.released,
-                    |vars| woodbury::release_keeping(operator.to_mut(), vars, MIN_KEPT_SHARE),
-                    ReleaseOf::OpenContacts,
-                )
-            }
-            None => Vec::new(),
-        };
-        if newly.is_empty() {
-            return Err(StepFailure::NotConverged {
-                residual_n: failure.0,
-                element: failure.1,
-            });
-        }
-        self.iteration.chord = None;
-        self.iteration
-            .iterate(self.elements, &self.operator, scale, retry)
+        solve_released(
+            (&mut self.iteration, self.elements),
+            &self.condensed.operator,
+            &mut self.released,
+            None,
+            input,
+        )
     }
+}
+
+/// A condensed operator's copy with the nominal springs of released elements taken out
+/// (rank-2 updates); made at the first release.
+#[derive(Debug)]
+struct Released {
+    operator: Option<Operator>,
+    /// Elements taken out.
+    of: Vec<bool>,
+}
+
+impl Released {
+    fn new(elements: usize) -> Self {
+        Self {
+            operator: None,
+            of: vec![false; elements],
+        }
+    }
+
+    /// The operator iterated: `base` with the released springs taken out.
+    fn operator<'o>(&'o self, base: &'o Operator) -> &'o Operator {
+        self.operator.as_ref().unwrap_or(base)
+    }
+
+    /// Releases what [`release_failed`] takes out at `step`; the elements released now.
+    fn release(
+        &mut self,
+        base: &Operator,
+        elements: &[Element],
+        step: (&[f64], &[ElementState]),
+        of: ReleaseOf,
+    ) -> Vec<usize> {
+        // The operator is copied from the condensed one only when a bond is first released.
+        // Not at a mechanism's edge, as at a retry: a pin contact of the DC(T) at R = 1.1 mm
+        // opened at the first step, its release left the pin all but free, and every later
+        // step diverged (10¹¹ N) at every step size.
+        let operator = &mut self.operator;
+        release_failed(
+            elements,
+            step,
+            &mut self.of,
+            |vars| {
+                let op = operator.get_or_insert_with(|| base.clone());
+                woodbury::release_keeping(op, vars, MIN_KEPT_SHARE)
+            },
+            of,
+        )
+    }
+}
+
+/// One step on `base` with `released` taken out, and the history `offset` of a viscoelastic
+/// bulk; a step left unconverged with pin contacts open retries once without them.
+fn solve_released(
+    (iteration, elements): (&mut ActiveSet, &[Element]),
+    base: &Operator,
+    released: &mut Released,
+    offset: Option<&HistoryOffset>,
+    input: LevelInput<'_>,
+) -> Result<LevelOutput, StepFailure> {
+    // The residual in force with the condensed springs (a released bond's too).
+    let scale = &base.d0;
+    let retry = LevelInput {
+        z: input.z.clone(),
+        control: input.control.clone(),
+        ..input
+    };
+    let failure = match iteration.iterate(elements, (released.operator(base), offset), scale, input)
+    {
+        // Diverged or not, an iteration that pin contacts left open retries (below).
+        Err(StepFailure::NotConverged {
+            residual_n,
+            element,
+        }) => (residual_n, element),
+        done => return done,
+    };
+    // Contacts left open by the failed iteration are taken out of the operator and the
+    // step retried once: an open contact's variable is then no longer an ill-posed
+    // compatibility condition (1 − A·d0 ≈ 0 for a pin held by its contacts alone), on
+    // which the first step of the DC(T) at R = 0.7 mm stalled at 5 N of residual at
+    // every step size.
+    let newly = match iteration.unconverged.take() {
+        Some((z, states)) => {
+            released.release(base, elements, (&z, &states), ReleaseOf::OpenContacts)
+        }
+        None => Vec::new(),
+    };
+    if newly.is_empty() {
+        return Err(StepFailure::NotConverged {
+            residual_n: failure.0,
+            element: failure.1,
+        });
+    }
+    iteration.chord = None;
+    iteration.iterate(elements, (released.operator(base), offset), scale, retry)
 }
 
 /// Share of the stiffness along an element's variables that the body must keep without it

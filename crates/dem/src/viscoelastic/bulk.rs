@@ -42,6 +42,17 @@ pub struct BulkSpec {
     pub cmod_rate_m_per_s: f64,
 }
 
+impl BulkSpec {
+    /// The bulk at rest over `assembly`'s bonds, the rate checked.
+    pub(crate) fn bulk<'a>(&self, assembly: &'a Assembly) -> Result<Bulk<'a>, DemError> {
+        crate::error::require_positive("cmod_rate", self.cmod_rate_m_per_s)?;
+        Bulk::new(assembly, self.prony.clone(), self.reference_pa).map_err(|e| match e {
+            BulkError::Solve(e) => e,
+            other => DemError::invalid("reference_modulus", other.to_string()),
+        })
+    }
+}
+
 /// A step's end as [`Bulk::trial`] sees it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BulkTrial {
@@ -124,14 +135,9 @@ impl<'a> Bulk<'a> {
     /// E_inc·δ) at the step's start.
     pub fn history_forces(&self, dt_s: f64) -> Vec<f64> {
         let e_inc = self.prony.incremental_pa(dt_s);
+        let step = self.prony.step_factors(dt_s);
         let carried = |s: &PronyState| {
-            let decayed: f64 = self
-                .prony
-                .terms
-                .iter()
-                .zip(&s.arm_pa)
-                .map(|(t, h)| h * (-dt_s / t.tau_s).exp())
-                .sum();
+            let decayed: f64 = step.decays().zip(&s.arm_pa).map(|(d, h)| h * d).sum();
             (self.prony.equilibrium_pa - e_inc) * s.strain + decayed
         };
         let mut f = vec![0.0; self.assembly.dof_count()];
@@ -177,12 +183,13 @@ impl<'a> Bulk<'a> {
     /// dissipation in [`Bulk::dissipated_j`].
     pub fn advance(&mut self, u: &[f64], dt_s: f64) -> f64 {
         let openings: Vec<_> = self.openings(u).collect();
+        let step = self.prony.step_factors(dt_s);
         let mut stored_j = 0.0;
         for (arms, pair) in self.arms.iter_mut().zip(openings) {
             for (state, (now, per_pa)) in [&mut arms.normal, &mut arms.shear].into_iter().zip(pair)
             {
                 let before = state.dissipated_j_m3;
-                state.advance(&self.prony, dt_s, now - state.strain);
+                state.advance_with(&self.prony, &step, now - state.strain);
                 self.dissipated_j += per_pa * (state.dissipated_j_m3 - before);
                 stored_j += per_pa * state.stored_j_m3(&self.prony);
             }
@@ -198,12 +205,13 @@ impl<'a> Bulk<'a> {
             work_defect_j: 0.0,
         };
         let mut scratch = PronyState::new(&self.prony);
+        let step = self.prony.step_factors(dt_s);
         for (arms, pair) in self.arms.iter().zip(self.openings(u)) {
             for (state, (now, per_pa)) in [&arms.normal, &arms.shear].into_iter().zip(pair) {
                 let d = now - state.strain;
-                let mean_pa = state.mean_stress_pa(&self.prony, dt_s, d);
+                let mean_pa = state.mean_stress_with(&self.prony, &step, d);
                 scratch.clone_from(state);
-                scratch.advance(&self.prony, dt_s, d);
+                scratch.advance_with(&self.prony, &step, d);
                 let ends_pa = 0.5 * (state.stress_pa(&self.prony) + scratch.stress_pa(&self.prony));
                 out.work_defect_j += per_pa * (mean_pa - ends_pa) * d;
                 out.dissipated_j += per_pa * (scratch.dissipated_j_m3 - state.dissipated_j_m3);

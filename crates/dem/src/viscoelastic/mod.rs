@@ -1,5 +1,5 @@
-//! A linear viscoelastic bulk: the material law and its time integration (the full
-//! quasi-static level runs it over an assembly's bonds; the reduced levels do not yet).
+//! A linear viscoelastic bulk: the material law and its time integration (the full and
+//! reduced quasi-static levels run it over an assembly's bonds; the lazy one does not).
 //!
 //! Generalized Maxwell model (a Prony series): the relaxation modulus is
 //! E(t) = E∞ + Σᵢ Eᵢ·e^(−t/τᵢ), an equilibrium spring E∞ beside Maxwell arms (spring Eᵢ,
@@ -146,6 +146,61 @@ impl Prony {
     }
 }
 
+/// What a step of Δt does to each arm: its exponentials, computed once per step and shared
+/// by every bond (they were two thirds of a viscoelastic reduced run's time).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepFactors {
+    dt_s: f64,
+    arms: Vec<ArmFactors>,
+}
+
+/// One arm's exponentials over a step, x = Δt/τ.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct ArmFactors {
+    /// e^(−x).
+    decay: f64,
+    /// g(x) = (1 − e^(−x))/x.
+    ramp: f64,
+    /// 1 − e^(−x).
+    one_minus: f64,
+    /// 1 − e^(−2x).
+    one_minus_2: f64,
+}
+
+impl Prony {
+    /// The exponentials of a step of `dt_s`.
+    pub fn step_factors(&self, dt_s: f64) -> StepFactors {
+        StepFactors {
+            dt_s,
+            arms: self
+                .terms
+                .iter()
+                .map(|t| {
+                    let x = dt_s / t.tau_s;
+                    ArmFactors {
+                        decay: (-x).exp(),
+                        ramp: ramp_factor(x),
+                        one_minus: -(-x).exp_m1(),
+                        one_minus_2: -(-2.0 * x).exp_m1(),
+                    }
+                })
+                .collect(),
+        }
+    }
+}
+
+impl StepFactors {
+    /// The step's Δt (s).
+    pub fn dt_s(&self) -> f64 {
+        self.dt_s
+    }
+
+    /// Each arm's e^(−Δt/τ).
+    pub fn decays(&self) -> impl Iterator<Item = f64> + '_ {
+        self.arms.iter().map(|a| a.decay)
+    }
+}
+
 /// g(x) = (1 − e^(−x))/x, with its limit 1 at x → 0 (computed with `exp_m1`, so small x
 /// keep their digits).
 fn ramp_factor(x: f64) -> f64 {
@@ -194,6 +249,12 @@ impl PronyState {
     /// `d_strain` (Pa), from this state: E∞·ε̄ + Σ [bᵢ + (hᵢ₀ − bᵢ)·g(Δt/τᵢ)], bᵢ = ηᵢ·ε̇,
     /// g(x) = (1 − e^(−x))/x. Its product with Δε is the step's exact work per unit volume.
     pub fn mean_stress_pa(&self, prony: &Prony, dt_s: f64, d_strain: f64) -> f64 {
+        self.mean_stress_with(prony, &prony.step_factors(dt_s), d_strain)
+    }
+
+    /// [`PronyState::mean_stress_pa`] with the step's exponentials given.
+    pub fn mean_stress_with(&self, prony: &Prony, step: &StepFactors, d_strain: f64) -> f64 {
+        let dt_s = step.dt_s;
         let mean_strain = self.strain + 0.5 * d_strain;
         if dt_s <= 0.0 {
             // A jump: the arms' springs alone, linear over it.
@@ -211,9 +272,10 @@ impl PronyState {
                 .arm_pa
                 .iter()
                 .zip(&prony.terms)
-                .map(|(h, t)| {
+                .zip(&step.arms)
+                .map(|((h, t), f)| {
                     let b = t.modulus_pa * t.tau_s * rate;
-                    b + (h - b) * ramp_factor(dt_s / t.tau_s)
+                    b + (h - b) * f.ramp
                 })
                 .sum::<f64>()
     }
@@ -222,6 +284,12 @@ impl PronyState {
     /// recursion for each arm, and the exact dissipation ∫ hᵢ²/ηᵢ dt over the step (with
     /// hᵢ(s) = bᵢ + (hᵢ₀ − bᵢ)e^(−s/τᵢ), bᵢ = ηᵢ·ε̇).
     pub fn advance(&mut self, prony: &Prony, dt_s: f64, d_strain: f64) {
+        self.advance_with(prony, &prony.step_factors(dt_s), d_strain);
+    }
+
+    /// [`PronyState::advance`] with the step's exponentials given.
+    pub fn advance_with(&mut self, prony: &Prony, step: &StepFactors, d_strain: f64) {
+        let dt_s = step.dt_s;
         if dt_s <= 0.0 {
             // An instantaneous jump: every arm responds with its spring alone.
             for (h, t) in self.arm_pa.iter_mut().zip(&prony.terms) {
@@ -231,20 +299,16 @@ impl PronyState {
             return;
         }
         let rate = d_strain / dt_s;
-        for (h, t) in self.arm_pa.iter_mut().zip(&prony.terms) {
-            let x = dt_s / t.tau_s;
-            let decay = (-x).exp();
+        for ((h, t), f) in self.arm_pa.iter_mut().zip(&prony.terms).zip(&step.arms) {
             let eta = t.modulus_pa * t.tau_s;
             let b = eta * rate;
             let c = *h - b;
             // ∫₀^Δt (b + c e^(−s/τ))² ds / η
-            let one_minus = -(-x).exp_m1();
-            let one_minus_2 = -(-2.0 * x).exp_m1();
             self.dissipated_j_m3 += (b * b * dt_s
-                + 2.0 * b * c * t.tau_s * one_minus
-                + 0.5 * c * c * t.tau_s * one_minus_2)
+                + 2.0 * b * c * t.tau_s * f.one_minus
+                + 0.5 * c * c * t.tau_s * f.one_minus_2)
                 / eta;
-            *h = decay * *h + t.modulus_pa * ramp_factor(x) * d_strain;
+            *h = f.decay * *h + t.modulus_pa * f.ramp * d_strain;
         }
         self.strain += d_strain;
     }

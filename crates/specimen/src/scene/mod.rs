@@ -325,8 +325,8 @@ impl Scene {
             .transpose()
     }
 
-    /// A viscoelastic bulk's limits: a homogeneous scene on its ligament, on the full level
-    /// (the only one that steps it in time so far), a valid series and shift.
+    /// A viscoelastic bulk's limits: a homogeneous scene on its ligament, on the full or
+    /// reduced level (the ones that step it in time), a valid series and shift.
     fn validate_bulk(&self) -> Result<(), SceneError> {
         if let Some(t) = self.loading.temperature_c
             && !(t.is_finite() && t > -273.15)
@@ -346,10 +346,13 @@ impl Scene {
                 "fracture_region",
                 "a viscoelastic bulk needs bonds that stay intact: use \"ligament\"",
             ))
-        } else if !matches!(self.solver.level, SolverLevel::Auto | SolverLevel::Full) {
+        } else if !matches!(
+            self.solver.level,
+            SolverLevel::Auto | SolverLevel::Full | SolverLevel::Reduced
+        ) {
             Some((
                 "solver.level",
-                "a viscoelastic bulk runs on the full level only so far: use \"auto\" or \"full\"",
+                "a viscoelastic bulk runs on the full and reduced levels: use \"auto\", \"full\" or \"reduced\"",
             ))
         } else {
             None
@@ -362,9 +365,6 @@ impl Scene {
 
     /// The solver level, resolving `"auto"`.
     pub fn level(&self) -> SolverLevel {
-        if self.material.viscoelastic.is_some() && self.solver.level == SolverLevel::Auto {
-            return SolverLevel::Full;
-        }
         match (self.solver.level, self.fracture_region) {
             (SolverLevel::Auto, FractureRegion::Ligament) => SolverLevel::Reduced,
             (SolverLevel::Auto, FractureRegion::Everywhere) => SolverLevel::Full,

@@ -1,0 +1,82 @@
+//! The viscoelastic bulk's group of `fracfit bench`: `examples/dct_viscoelastic.json` on the
+//! full and reduced levels at their own steps, against its elastic twin (the same scene with
+//! the bulk elastic at the glassy modulus) in the same run.
+
+use super::{Group, Row, Steps, run_scene};
+
+/// The published Prony series at −10 °C.
+const VISCOELASTIC: &str = include_str!("../../../../examples/dct_viscoelastic.json");
+
+/// The scene without its `material.viscoelastic`: the bonds elastic at the scene's modulus.
+fn elastic_twin() -> anyhow::Result<String> {
+    let mut scene: serde_json::Value = serde_json::from_str(VISCOELASTIC)?;
+    if let Some(material) = scene
+        .get_mut("material")
+        .and_then(serde_json::Value::as_object_mut)
+    {
+        material.remove("viscoelastic");
+    }
+    Ok(serde_json::to_string(&scene)?)
+}
+
+/// The viscoelastic runs (the full level the reference) and the elastic twin's, at `r` mm.
+pub(super) fn groups(r: f64) -> anyhow::Result<[Group; 2]> {
+    let elastic = elastic_twin()?;
+    let run = |text: &str, level: &str| run_scene(text, r, level, Steps::Scene, &[]);
+    Ok([
+        Group {
+            radius_mm: r,
+            levels: vec![
+                (VISCOUS_FULL.to_string(), run(VISCOELASTIC, "full")?),
+                (VISCOUS_REDUCED.to_string(), run(VISCOELASTIC, "reduced")?),
+            ],
+            reference: VISCOUS_FULL.to_string(),
+            up_to_mm: f64::INFINITY,
+        },
+        Group {
+            radius_mm: r,
+            levels: vec![
+                (ELASTIC_FULL.to_string(), run(&elastic, "full")?),
+                (ELASTIC_REDUCED.to_string(), run(&elastic, "reduced")?),
+            ],
+            reference: ELASTIC_FULL.to_string(),
+            up_to_mm: f64::INFINITY,
+        },
+    ])
+}
+
+const VISCOUS_FULL: &str = "viscoelastic full, own steps";
+const VISCOUS_REDUCED: &str = "viscoelastic reduced, own steps";
+const ELASTIC_FULL: &str = "viscoelastic's elastic twin, full, own steps";
+const ELASTIC_REDUCED: &str = "viscoelastic's elastic twin, reduced, own steps";
+
+/// Each viscoelastic run's time (setup included) against its elastic twin's, and the
+/// reduced against the full, per radius.
+pub(super) fn print_ratios(rows: &[Row]) {
+    let mut radii: Vec<f64> = rows.iter().map(|r| r.radius_mm).collect();
+    radii.dedup();
+    for r in radii {
+        let time = |level: &str| {
+            rows.iter()
+                .find(|row| row.radius_mm == r && row.level == level)
+                .map(|row| row.solve_s + row.setup_s)
+        };
+        for (viscous, elastic) in [
+            (VISCOUS_FULL, ELASTIC_FULL),
+            (VISCOUS_REDUCED, ELASTIC_REDUCED),
+        ] {
+            if let (Some(v), Some(e)) = (time(viscous), time(elastic)) {
+                println!(
+                    "R = {r} mm: {viscous} takes {v:.2} s, {:.1}× its elastic twin's {e:.2} s",
+                    v / e.max(1e-9)
+                );
+            }
+        }
+        if let (Some(full), Some(reduced)) = (time(VISCOUS_FULL), time(VISCOUS_REDUCED)) {
+            println!(
+                "R = {r} mm: the viscoelastic reduced run is {:.1}× faster than the full one",
+                full / reduced.max(1e-9)
+            );
+        }
+    }
+}

@@ -1,0 +1,116 @@
+//! The reduced level with a viscoelastic bulk (issue 23): condensed once per time step, the
+//! arms' history a load, it gives the full level's curve and closes its energy account.
+//!
+//! The DC(T) at R = 1.5 mm with a published Prony series at −10 °C, both levels on their
+//! own step control (the reduced level keeps its steps on a ladder of powers of 2).
+
+use fracfit_specimen::scene::Scene;
+use fracfit_specimen::simulate::{Simulation, curve_difference_pct, simulate};
+
+/// SBS-AC13 at 20 °C (Adv. Civ. Eng. 2022, article 9405338, table 2), as in
+/// `examples/dct_viscoelastic.json`, whose scene these runs take at R = 1.5 mm.
+fn run(level: &str, more: &[&str]) -> Simulation {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../examples/dct_viscoelastic.json"
+    ))
+    .expect("scene");
+    let mut set = vec![
+        "packing.radius_mm=1.5".to_string(),
+        format!("solver.level={level}"),
+    ];
+    set.extend(more.iter().map(|s| s.to_string()));
+    let scene = Scene::parse(&text, &set).expect("scene parses");
+    simulate(&scene, &mut |_| {}).expect("runs")
+}
+
+fn worst_balance(sim: &Simulation) -> f64 {
+    sim.records
+        .iter()
+        .map(|r| r.energy_balance_error())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn the_reduced_level_gives_the_full_levels_viscoelastic_dct_within_0_1_percent_of_peak() {
+    let full = run("full", &[]);
+    let reduced = run("reduced", &[]);
+    let (rms, worst) = curve_difference_pct(&reduced.summary.curve, &full.summary.curve);
+    let peak = 100.0 * (reduced.summary.peak_force_n / full.summary.peak_force_n - 1.0);
+    println!(
+        "reduced against full: RMS {rms:.3} %, worst {worst:.3} %, peak {peak:.3} % of peak; \
+         {} and {} steps",
+        reduced.records.len() - 1,
+        full.records.len() - 1
+    );
+    assert!(rms <= 0.1, "RMS {rms} % of peak");
+    assert!(peak.abs() <= 0.1, "peak {peak} %");
+    // The bonds failed alike, and the dashpots dissipated alike.
+    let (vr, vf) = (
+        reduced.summary.energy.viscous_j.expect("viscous"),
+        full.summary.energy.viscous_j.expect("viscous"),
+    );
+    assert!(
+        (vr / vf - 1.0).abs() < 0.01,
+        "viscous {vr} J against {vf} J"
+    );
+    assert!(
+        reduced
+            .summary
+            .failed_bonds
+            .abs_diff(full.summary.failed_bonds)
+            <= 2,
+        "failed bonds {} against {}",
+        reduced.summary.failed_bonds,
+        full.summary.failed_bonds
+    );
+}
+
+#[test]
+fn with_the_same_steps_the_reduced_level_is_the_full_levels_equilibrium() {
+    // One fixed step, so both levels take the same time steps: what is left is the
+    // iterations' tolerance.
+    let fixed = [
+        "solver.initial_step_mm=0.01",
+        "solver.min_step_mm=0.01",
+        "solver.max_step_mm=0.01",
+        "loading.max_cmod_mm=0.3",
+    ];
+    let full = run("full", &fixed);
+    let reduced = run("reduced", &fixed);
+    assert_eq!(full.records.len(), reduced.records.len());
+    let worst = full
+        .records
+        .iter()
+        .zip(&reduced.records)
+        .map(|(f, r)| {
+            assert_eq!(f.cmod_m, r.cmod_m);
+            (f.force_n - r.force_n).abs() / full.summary.peak_force_n
+        })
+        .fold(0.0, f64::max);
+    println!("worst force difference {:.2e} of peak", worst);
+    // The history read on the operator with the open pin contacts released, not on K0's:
+    // read on K0's, the second step was 0.4 % off already.
+    assert!(worst <= 1e-4, "worst {worst} of peak");
+}
+
+#[test]
+fn the_reduced_levels_energy_account_closes_at_every_step_with_the_viscous_dissipation() {
+    let sim = run("reduced", &[]);
+    let worst = worst_balance(&sim);
+    println!("worst balance {:.3} %", 100.0 * worst);
+    assert!(worst <= 0.01, "energy balance {worst}");
+    let last = sim.records.last().expect("records");
+    assert!(
+        last.viscous_j > 0.2 * last.external_work_j,
+        "viscous {} J of {} J",
+        last.viscous_j,
+        last.external_work_j
+    );
+    assert!(
+        sim.records
+            .windows(2)
+            .all(|w| w[1].viscous_j >= w[0].viscous_j),
+        "viscous dissipation fell"
+    );
+}
