@@ -5,11 +5,13 @@
 //! own step control (the reduced level keeps its steps on a ladder of powers of 2).
 
 use fracfit_specimen::scene::Scene;
-use fracfit_specimen::simulate::{Simulation, curve_difference_pct, simulate};
+use fracfit_specimen::simulate::{
+    CondensationCache, Simulation, curve_difference_pct, simulate, simulate_cached,
+};
 
 /// SBS-AC13 at 20 °C (Adv. Civ. Eng. 2022, article 9405338, table 2), as in
 /// `examples/dct_viscoelastic.json`, whose scene these runs take at R = 1.5 mm.
-fn run(level: &str, more: &[&str]) -> Simulation {
+fn scene(level: &str, more: &[&str]) -> Scene {
     let text = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../examples/dct_viscoelastic.json"
@@ -20,8 +22,11 @@ fn run(level: &str, more: &[&str]) -> Simulation {
         format!("solver.level={level}"),
     ];
     set.extend(more.iter().map(|s| s.to_string()));
-    let scene = Scene::parse(&text, &set).expect("scene parses");
-    simulate(&scene, &mut |_| {}).expect("runs")
+    Scene::parse(&text, &set).expect("scene parses")
+}
+
+fn run(level: &str, more: &[&str]) -> Simulation {
+    simulate(&scene(level, more), &mut |_| {}).expect("runs")
 }
 
 fn worst_balance(sim: &Simulation) -> f64 {
@@ -113,4 +118,51 @@ fn the_reduced_levels_energy_account_closes_at_every_step_with_the_viscous_dissi
             .all(|w| w[1].viscous_j >= w[0].viscous_j),
         "viscous dissipation fell"
     );
+}
+
+#[test]
+fn a_calibrations_second_run_reuses_the_condensations_and_gives_a_cold_runs_curve() {
+    // Strength and fracture energy are not in the condensation: a second run with other
+    // values takes every rung from the cache and matches a run that condensed its own.
+    let mut cache = CondensationCache::default();
+    simulate_cached(&scene("reduced", &[]), &mut cache, &mut |_| {}).expect("first run");
+    let made = cache.misses;
+    assert!(made >= 1, "the first run condensed");
+    let other = [
+        "material.strength_mpa=3.0",
+        "material.fracture_energy_j_m2=420",
+    ];
+    let warm =
+        simulate_cached(&scene("reduced", &other), &mut cache, &mut |_| {}).expect("warm run");
+    let cold = run("reduced", &other);
+    // The same steps, and the forces to rounding: a rung made mid-run releases the failed
+    // bonds in one Woodbury update, a reused one as they fail.
+    let cmods = |s: &Simulation| s.summary.curve.iter().map(|p| p[0]).collect::<Vec<_>>();
+    assert_eq!(cmods(&warm), cmods(&cold));
+    let (_, worst) = curve_difference_pct(&warm.summary.curve, &cold.summary.curve);
+    assert!(worst <= 1e-7, "worst {worst} % of peak");
+    let (vw, vc) = (
+        warm.summary.energy.viscous_j.expect("viscous"),
+        cold.summary.energy.viscous_j.expect("viscous"),
+    );
+    assert!(
+        (vw / vc - 1.0).abs() <= 1e-9,
+        "viscous {vw} J against {vc} J"
+    );
+    println!(
+        "first run: {made} condensations; the second: {} new, {} reused",
+        cache.misses - made,
+        cache.hits
+    );
+    // Its ladder's rungs may differ a little (the crack grows otherwise): most are reused.
+    assert!(
+        cache.hits >= made / 2 && cache.hits >= 1,
+        "{} hits",
+        cache.hits
+    );
+    // Another relaxation time scale is another bulk: nothing is reused.
+    let hits = cache.hits;
+    let scaled = ["material.viscoelastic.relaxation_time_scale=2"];
+    simulate_cached(&scene("reduced", &scaled), &mut cache, &mut |_| {}).expect("scaled");
+    assert_eq!(cache.hits, hits);
 }

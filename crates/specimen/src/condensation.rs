@@ -6,6 +6,7 @@ use std::sync::Arc;
 
 use fracfit_dem::DemError;
 use fracfit_dem::reduced;
+use fracfit_dem::viscoelastic::bulk::BulkSpec;
 use serde::Serialize;
 
 use crate::build::Growth;
@@ -21,6 +22,10 @@ pub struct CondensationCache {
     entries: HashMap<String, (f64, Arc<reduced::Condensed>)>,
     /// K0 factors for the lazy level, keyed like `entries` without a growth.
     nominals: HashMap<String, (f64, Arc<reduced::Nominal>)>,
+    /// A viscoelastic bulk's condensations by time step, keyed like `entries` and by the
+    /// bulk and E (its operator is not proportional to E: the bulk's springs follow the
+    /// series).
+    viscous: HashMap<String, reduced::Condensations>,
     /// Lookups answered from the cache.
     pub hits: usize,
     /// Of those, lookups answered by rescaling for another E.
@@ -62,6 +67,7 @@ impl CondensationCache {
         Self {
             entries: self.entries.clone(),
             nominals: self.nominals.clone(),
+            viscous: self.viscous.clone(),
             ..Self::default()
         }
     }
@@ -73,6 +79,14 @@ impl CondensationCache {
         }
         for (k, v) in &other.nominals {
             self.nominals.entry(k.clone()).or_insert_with(|| v.clone());
+        }
+        for (k, v) in &other.viscous {
+            let known = self.viscous.entry(k.clone()).or_default();
+            for (dt_s, c) in v {
+                if !known.iter().any(|(t, _)| t == dt_s) {
+                    known.push((*dt_s, Arc::clone(c)));
+                }
+            }
         }
     }
 
@@ -154,5 +168,29 @@ impl CondensationCache {
             || reduced::Nominal::new(&model.problem()),
             reduced::Nominal::scaled,
         )
+    }
+}
+
+impl CondensationCache {
+    /// The key of a viscoelastic scene's condensations: the scene's, its bulk and E.
+    pub(crate) fn viscous_key(scene: &Scene, bulk: &BulkSpec) -> String {
+        format!(
+            "{} {bulk:?} {}",
+            Self::key(scene, None),
+            scene.reference_modulus_gpa()
+        )
+    }
+
+    /// The condensations known for `key` (none yet: empty).
+    pub(crate) fn viscous(&self, key: &str) -> reduced::Condensations {
+        self.viscous.get(key).cloned().unwrap_or_default()
+    }
+
+    /// Keeps a run's condensations under `key`; `made` of them were new (misses), the
+    /// others were reused (hits).
+    pub(crate) fn keep_viscous(&mut self, key: String, all: reduced::Condensations, made: usize) {
+        self.misses += made;
+        self.hits += all.len().saturating_sub(made);
+        self.viscous.insert(key, all);
     }
 }

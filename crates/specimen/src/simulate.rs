@@ -127,7 +127,7 @@ fn solve_reduced(
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Solved, SimulateError> {
     if let Some(bulk) = scene.bulk()? {
-        return solve_reduced_viscous(scene, &bulk, progress);
+        return solve_reduced_viscous(scene, &bulk, cache, progress);
     }
     let everywhere = scene.fracture_region == crate::scene::FractureRegion::Everywhere;
     let mut growth = Growth {
@@ -191,17 +191,23 @@ fn solve_reduced(
     Err(SceneError::field("solver.max_growth_rounds", "must be at least 1").into())
 }
 
-/// The reduced level over a viscoelastic bulk: condensed once per time step, in the run (a
-/// scene's bulk never has a fracture region to grow).
+/// The reduced level over a viscoelastic bulk: condensed once per time step, the cache's
+/// condensations of this scene and bulk reused (a scene's bulk never has a fracture region
+/// to grow).
 fn solve_reduced_viscous(
     scene: &Scene,
     bulk: &fracfit_dem::viscoelastic::bulk::BulkSpec,
+    cache: &mut CondensationCache,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Solved, SimulateError> {
     let model = build(scene)?;
     let settings = settings(scene, &model);
-    let mut level = reduced::ViscousReducedLevel::new(&model.problem(), bulk, settings.max_step_m)?;
-    let run = quasi_static::drive(&mut level, &model.elements, &settings, progress)?;
+    let key = CondensationCache::viscous_key(scene, bulk);
+    let mut level = reduced::ViscousReducedLevel::new(&model.problem(), bulk, settings.max_step_m)?
+        .with_condensations(&cache.viscous(&key));
+    let run = quasi_static::drive(&mut level, &model.elements, &settings, progress);
+    cache.keep_viscous(key, level.condensations(), level.condensations_made());
+    let run = run?;
     Ok(Solved {
         setup_s: level.condensing_s(),
         ..Solved::once(model, run, None)

@@ -30,7 +30,7 @@ pub use condense::{Condensed, Nominal, condense};
 pub use lazy::{LazyLevel, LazyReport, LazySettings};
 pub use monitor::Monitor;
 pub use operator::Operator;
-pub use viscous::ViscousReducedLevel;
+pub use viscous::{Condensations, ViscousReducedLevel};
 
 use crate::element::{Element, ElementLaw, ElementState};
 use crate::error::DemError;

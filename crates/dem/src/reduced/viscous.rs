@@ -15,6 +15,8 @@
 //! step onto the next rung, and a run condenses a handful of times. The last step to the
 //! largest CMOD, taken as asked, may add one rung.
 
+use std::sync::Arc;
+
 use crate::element::{Element, ElementState};
 use crate::error::DemError;
 use crate::quasi_static::iteration::StepFailure;
@@ -30,13 +32,18 @@ use super::{ReleaseOf, Released, check_elements, solve_released};
 /// computed, not stored, so they agree to rounding.
 const SAME_STEP: f64 = 1e-6;
 
-/// One time step's condensation.
+/// One time step's condensation, and the springs this run has released from it.
 #[derive(Debug)]
 struct Rung {
     dt_s: f64,
-    condensed: Condensed,
+    condensed: Arc<Condensed>,
     released: Released,
 }
+
+/// Condensations of one scene and bulk by time step (s), which a run can take from an
+/// earlier one: they depend on the bulk's series, the rate, the geometry and the moduli,
+/// not on the cohesive bonds' strength, energy or softening.
+pub type Condensations = Vec<(f64, Arc<Condensed>)>;
 
 /// The last solve: its time step and global displacements, what its commit advances the
 /// arms to.
@@ -57,6 +64,8 @@ pub struct ViscousReducedLevel<'a> {
     /// CMOD of the last committed step (m).
     cmod_m: f64,
     rungs: Vec<Rung>,
+    /// Rungs condensed by this run (the others came from [`Self::with_condensations`]).
+    made: usize,
     /// The rung the chord in `iteration` was made on.
     current: Option<usize>,
     iteration: ActiveSet,
@@ -84,6 +93,7 @@ impl<'a> ViscousReducedLevel<'a> {
             largest_step_m,
             cmod_m: 0.0,
             rungs: Vec::new(),
+            made: 0,
             current: None,
             iteration: ActiveSet::default(),
             committed: None,
@@ -92,9 +102,32 @@ impl<'a> ViscousReducedLevel<'a> {
         })
     }
 
-    /// Condensations made so far, one per time step taken.
-    pub fn condensations(&self) -> usize {
-        self.rungs.len()
+    /// The level starting with `known` condensations of this problem and bulk (an earlier
+    /// run's [`Self::condensations`]): a calibration that varies only the cohesive bonds
+    /// condenses once.
+    pub fn with_condensations(mut self, known: &Condensations) -> Self {
+        self.rungs = known
+            .iter()
+            .map(|(dt_s, condensed)| Rung {
+                dt_s: *dt_s,
+                condensed: Arc::clone(condensed),
+                released: Released::new(self.problem.elements.len()),
+            })
+            .collect();
+        self
+    }
+
+    /// Every condensation this level holds, by time step, to seed a later run with.
+    pub fn condensations(&self) -> Condensations {
+        self.rungs
+            .iter()
+            .map(|r| (r.dt_s, Arc::clone(&r.condensed)))
+            .collect()
+    }
+
+    /// Condensations made by this run, one per new time step.
+    pub fn condensations_made(&self) -> usize {
+        self.made
     }
 
     /// Time spent condensing so far (s).
@@ -117,9 +150,10 @@ impl<'a> ViscousReducedLevel<'a> {
                 let condensed = condense_with_bulk_scale(&self.problem, Some(scale))?;
                 self.condensing_s += started.elapsed().as_secs_f64();
                 check_elements(&condensed.operator.d0, self.problem.elements)?;
+                self.made += 1;
                 self.rungs.push(Rung {
                     dt_s,
-                    condensed,
+                    condensed: Arc::new(condensed),
                     released: Released::new(self.problem.elements.len()),
                 });
                 self.rungs.len() - 1
