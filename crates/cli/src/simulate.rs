@@ -190,8 +190,17 @@ fn write_curve(path: &PathBuf, s: &Summary) -> anyhow::Result<()> {
 }
 
 fn write_plot(path: &PathBuf, s: &Summary) -> anyhow::Result<()> {
+    // A viscoelastic bulk's curve depends on the test's temperature and rate: the title
+    // says them.
+    let test = s.viscoelastic.as_ref().map_or_else(String::new, |v| {
+        let temperature = v.temperature_c.map_or_else(
+            || "reference temperature".to_string(),
+            |t| format!("{t} °C"),
+        );
+        format!(", {temperature}, {} mm/s", v.cmod_rate_mm_per_s)
+    });
     let title = format!(
-        "{} — peak {:.2} kN at CMOD {:.3} mm, R = {} mm",
+        "{} — peak {:.2} kN at CMOD {:.3} mm, R = {} mm{test}",
         s.specimen.to_uppercase(),
         s.peak_force_n / 1e3,
         s.cmod_at_peak_mm,

@@ -25,12 +25,26 @@ fn simulate_a_viscoelastic_dct_reports_its_temperature_rate_and_viscous_dissipat
     assert!(v["energy_balance_error"].as_f64().is_some_and(|e| e < 0.01));
     // "auto" on a ligament: the reduced level, which condenses once per time step.
     assert_eq!(v["solver"], "quasi-static reduced");
-    let out = fracfit(&["simulate", &scene, "--set", "packing.radius_mm=1.5"]);
+    let plot =
+        std::env::temp_dir().join(format!("fracfit-viscoelastic-{}.svg", std::process::id()));
+    let plot_arg = plot.display().to_string();
+    let out = fracfit(&[
+        "simulate",
+        &scene,
+        "--set",
+        "packing.radius_mm=1.5",
+        "--plot",
+        &plot_arg,
+    ]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(
         text.contains("viscoelastic at -10 °C and 0.017 mm/s"),
         "{text}"
     );
+    // The plot's title gives the test's temperature and rate too.
+    let svg = std::fs::read_to_string(&plot).expect("the plot is written");
+    let _ = std::fs::remove_file(&plot);
+    assert!(svg.contains("R = 1.5 mm, -10 °C, 0.017 mm/s"), "{svg}");
 }
 
 #[test]

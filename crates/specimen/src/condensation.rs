@@ -24,8 +24,8 @@ pub struct CondensationCache {
     nominals: HashMap<String, (f64, Arc<reduced::Nominal>)>,
     /// A viscoelastic bulk's condensations by time step, keyed like `entries` and by the
     /// bulk and E (its operator is not proportional to E: the bulk's springs follow the
-    /// series).
-    viscous: HashMap<String, reduced::Condensations>,
+    /// series); the [`VISCOUS_KEPT`] last used, the last used last.
+    viscous: Vec<(String, reduced::Condensations)>,
     /// Lookups answered from the cache.
     pub hits: usize,
     /// Of those, lookups answered by rescaling for another E.
@@ -33,6 +33,10 @@ pub struct CondensationCache {
     /// Lookups that condensed.
     pub misses: usize,
 }
+
+/// Viscoelastic bulks whose condensations a cache keeps: enough for each scene of a joint
+/// fit at a few temperatures.
+const VISCOUS_KEPT: usize = 4;
 
 #[derive(Serialize)]
 struct CacheKey<'a> {
@@ -81,12 +85,13 @@ impl CondensationCache {
             self.nominals.entry(k.clone()).or_insert_with(|| v.clone());
         }
         for (k, v) in &other.viscous {
-            let known = self.viscous.entry(k.clone()).or_default();
+            let mut known = self.viscous(k);
             for (dt_s, c) in v {
                 if !known.iter().any(|(t, _)| t == dt_s) {
                     known.push((*dt_s, Arc::clone(c)));
                 }
             }
+            self.keep_viscous(k.clone(), known);
         }
     }
 
@@ -183,14 +188,52 @@ impl CondensationCache {
 
     /// The condensations known for `key` (none yet: empty).
     pub(crate) fn viscous(&self, key: &str) -> reduced::Condensations {
-        self.viscous.get(key).cloned().unwrap_or_default()
+        self.viscous
+            .iter()
+            .find(|(k, _)| k == key)
+            .map(|(_, c)| c.clone())
+            .unwrap_or_default()
     }
 
     /// Keeps a run's condensations under `key`; `made` of them were new (misses), the
     /// others were reused (hits).
-    pub(crate) fn keep_viscous(&mut self, key: String, all: reduced::Condensations, made: usize) {
+    pub(crate) fn keep_run(&mut self, key: String, all: reduced::Condensations, made: usize) {
         self.misses += made;
         self.hits += all.len().saturating_sub(made);
-        self.viscous.insert(key, all);
+        self.keep_viscous(key, all);
+    }
+
+    /// Keeps `all` under `key` as the last used, dropping the oldest past [`VISCOUS_KEPT`]:
+    /// a fit of the relaxation times makes a new bulk every run, and at the seed's scale
+    /// one bulk's condensations take some 2 GB.
+    fn keep_viscous(&mut self, key: String, all: reduced::Condensations) {
+        self.viscous.retain(|(k, _)| *k != key);
+        self.viscous.push((key, all));
+        let excess = self.viscous.len().saturating_sub(VISCOUS_KEPT);
+        self.viscous.drain(..excess);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{CondensationCache, VISCOUS_KEPT};
+
+    #[test]
+    fn a_cache_keeps_the_last_used_viscous_bulks_only() {
+        let mut cache = CondensationCache::default();
+        for k in 0..=VISCOUS_KEPT {
+            cache.keep_run(format!("bulk {k}"), Vec::new(), 1);
+        }
+        assert_eq!(cache.viscous.len(), VISCOUS_KEPT);
+        assert!(
+            cache.viscous.iter().all(|(k, _)| k != "bulk 0"),
+            "the oldest is dropped"
+        );
+        // Using one again makes it the last used.
+        cache.keep_run("bulk 1".into(), Vec::new(), 0);
+        cache.keep_run("bulk new".into(), Vec::new(), 1);
+        assert!(cache.viscous.iter().any(|(k, _)| k == "bulk 1"));
+        assert!(cache.viscous.iter().all(|(k, _)| k != "bulk 2"));
+        assert_eq!(cache.misses, VISCOUS_KEPT + 2);
     }
 }

@@ -206,7 +206,7 @@ fn solve_reduced_viscous(
     let mut level = reduced::ViscousReducedLevel::new(&model.problem(), bulk, settings.max_step_m)?
         .with_condensations(&cache.viscous(&key));
     let run = quasi_static::drive(&mut level, &model.elements, &settings, progress);
-    cache.keep_viscous(key, level.condensations(), level.condensations_made());
+    cache.keep_run(key, level.condensations(), level.condensations_made());
     let run = run?;
     Ok(Solved {
         setup_s: level.condensing_s(),
