@@ -2,6 +2,9 @@
 //! full and reduced levels at their own steps, against its elastic twin (the same scene with
 //! the bulk elastic at the glassy modulus) in the same run.
 
+use fracfit_specimen::Scene;
+use fracfit_specimen::simulate::{CondensationCache, Summary, simulate_cached};
+
 use super::{Group, Row, Steps, run_scene};
 
 /// The published Prony series at −10 °C.
@@ -19,8 +22,31 @@ fn elastic_twin() -> anyhow::Result<String> {
     Ok(serde_json::to_string(&scene)?)
 }
 
-/// The viscoelastic runs (the full level the reference) and the elastic twin's, at `r` mm.
-pub(super) fn groups(r: f64) -> anyhow::Result<[Group; 2]> {
+/// A calibration's second run on the reduced level: the scene at `r` mm with its strength
+/// 5 % up, after a run at the scene's own, whose condensations it reuses.
+fn next_calibration_run(r: f64) -> anyhow::Result<Summary> {
+    let scene = |strength: &[String]| -> anyhow::Result<Scene> {
+        let mut set = vec![
+            format!("packing.radius_mm={r}"),
+            "solver.level=reduced".to_string(),
+        ];
+        set.extend_from_slice(strength);
+        Ok(Scene::parse(VISCOELASTIC, &set)?)
+    };
+    let first = scene(&[])?;
+    let stronger = format!(
+        "material.strength_mpa={}",
+        1.05 * first.material.strength_mpa
+    );
+    eprintln!("bench: R = {r} mm, reduced level, a calibration's first and next run …");
+    let mut cache = CondensationCache::default();
+    simulate_cached(&first, &mut cache, &mut |_| {})?;
+    Ok(simulate_cached(&scene(&[stronger])?, &mut cache, &mut |_| {})?.summary)
+}
+
+/// The viscoelastic runs (the full level the reference), a calibration's next run on the
+/// reduced level, and the elastic twin's, at `r` mm.
+pub(super) fn groups(r: f64) -> anyhow::Result<[Group; 3]> {
     let elastic = elastic_twin()?;
     let run = |text: &str, level: &str| run_scene(text, r, level, Steps::Scene, &[]);
     Ok([
@@ -31,6 +57,13 @@ pub(super) fn groups(r: f64) -> anyhow::Result<[Group; 2]> {
                 (VISCOUS_REDUCED.to_string(), run(VISCOELASTIC, "reduced")?),
             ],
             reference: VISCOUS_FULL.to_string(),
+            up_to_mm: f64::INFINITY,
+        },
+        // Another strength: its own reference.
+        Group {
+            radius_mm: r,
+            levels: vec![(VISCOUS_NEXT.to_string(), next_calibration_run(r)?)],
+            reference: VISCOUS_NEXT.to_string(),
             up_to_mm: f64::INFINITY,
         },
         Group {
@@ -47,6 +80,7 @@ pub(super) fn groups(r: f64) -> anyhow::Result<[Group; 2]> {
 
 const VISCOUS_FULL: &str = "viscoelastic full, own steps";
 const VISCOUS_REDUCED: &str = "viscoelastic reduced, own steps";
+const VISCOUS_NEXT: &str = "viscoelastic reduced, a calibration's next run (σt + 5 %)";
 const ELASTIC_FULL: &str = "viscoelastic's elastic twin, full, own steps";
 const ELASTIC_REDUCED: &str = "viscoelastic's elastic twin, reduced, own steps";
 
@@ -64,6 +98,7 @@ pub(super) fn print_ratios(rows: &[Row]) {
         for (viscous, elastic) in [
             (VISCOUS_FULL, ELASTIC_FULL),
             (VISCOUS_REDUCED, ELASTIC_REDUCED),
+            (VISCOUS_NEXT, ELASTIC_REDUCED),
         ] {
             if let (Some(v), Some(e)) = (time(viscous), time(elastic)) {
                 println!(
