@@ -1,6 +1,6 @@
 //! `fracfit bench`: every solver level on the homogeneous DC(T) (and, without `--quick`, on
-//! the `"everywhere"` region and the heterogeneous case 2), the viscoelastic DC(T) against
-//! its elastic twin ([`viscoelastic`]), speed against error; with
+//! the `"everywhere"` region, the heterogeneous case 2 and the viscoelastic DC(T) against
+//! its elastic twin, [`viscoelastic`]), speed against error; with
 //! `--convergence`, both specimens over the particle radius instead ([`convergence`]).
 //!
 //! Errors are against the most faithful level that ran, and the table says which: the
@@ -270,7 +270,8 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
         if wants("ligament") {
             groups.push(ligament_group(r, explicit_mm)?);
         }
-        if wants("viscoelastic") {
+        // Like the other groups past the ligament one, not in a plain `--quick`.
+        if wants("viscoelastic") && (!args.quick || only.is_some()) {
             groups.extend(viscoelastic::groups(r)?);
         }
         if r == 1.0 && (!args.quick || only.is_some()) {
