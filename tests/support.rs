@@ -131,6 +131,61 @@ pub fn report_agrees_with_recovery(r: &fracfit_calib::Calibration, truths: &[(&s
     }
 }
 
+/// A bundled example scene with `base` then `set` overrides, unparsed errors returned.
+pub fn example_with(
+    name: &str,
+    base: &[&str],
+    set: &[String],
+) -> Result<fracfit_specimen::Scene, fracfit_specimen::scene::SceneError> {
+    let mut all: Vec<String> = base.iter().map(|s| s.to_string()).collect();
+    all.extend(set.iter().cloned());
+    fracfit_specimen::Scene::parse(&example(name), &all)
+}
+
+/// The largest energy imbalance over a run's steps (–).
+pub fn worst_balance(sim: &fracfit_specimen::simulate::Simulation) -> f64 {
+    sim.records
+        .iter()
+        .map(|r| r.energy_balance_error())
+        .fold(0.0, f64::max)
+}
+
+/// Asserts `a` within `pct` of `b`'s peak everywhere and at the peak; the RMS and worst
+/// differences (% of peak).
+pub fn assert_curves_close(
+    what: &str,
+    a: &fracfit_specimen::simulate::Simulation,
+    b: &fracfit_specimen::simulate::Simulation,
+    pct: f64,
+) -> (f64, f64) {
+    let (rms, worst) =
+        fracfit_specimen::simulate::curve_difference_pct(&b.summary.curve, &a.summary.curve);
+    let peak = 100.0 * (a.summary.peak_force_n / b.summary.peak_force_n - 1.0);
+    println!("{what}: RMS {rms:.2e} %, worst {worst:.2e} %, peak {peak:.2e} % of peak");
+    assert!(
+        worst <= pct && peak.abs() <= pct,
+        "{what}: worst {worst} %, peak {peak} % (limit {pct} %)"
+    );
+    (rms, worst)
+}
+
+/// Two runs over the same CMOD steps: the largest force difference as a share of `a`'s
+/// peak (–).
+pub fn same_steps_difference(
+    a: &fracfit_specimen::simulate::Simulation,
+    b: &fracfit_specimen::simulate::Simulation,
+) -> f64 {
+    assert_eq!(a.records.len(), b.records.len());
+    a.records
+        .iter()
+        .zip(&b.records)
+        .map(|(f, r)| {
+            assert_eq!(f.cmod_m, r.cmod_m);
+            (f.force_n - r.force_n).abs() / a.summary.peak_force_n
+        })
+        .fold(0.0, f64::max)
+}
+
 #[cfg(test)]
 mod manifest {
     /// Cargo compiles only the test files `Cargo.toml` lists (`autotests = false`: the files

@@ -144,7 +144,12 @@ fn the_scale_multiplies_every_relaxation_time() {
     Param::RelaxationTimeScale.set(&mut scene, 3.0);
     assert_eq!(Param::RelaxationTimeScale.get(&scene), 3.0);
     let scaled = scene.bulk().expect("bulk").expect("viscoelastic");
-    for (a, b) in base.prony.terms.iter().zip(&scaled.prony.terms) {
+    for (a, b) in base.groups[0]
+        .prony
+        .terms
+        .iter()
+        .zip(&scaled.groups[0].prony.terms)
+    {
         assert!(
             (b.tau_s / a.tau_s - 3.0).abs() < 1e-12,
             "{} {}",

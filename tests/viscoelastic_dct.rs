@@ -6,6 +6,7 @@
 
 use fracfit_specimen::scene::Scene;
 use fracfit_specimen::simulate::{Simulation, curve_difference_pct, simulate};
+use fracfit_tests::{assert_curves_close, example_with};
 
 /// SBS-AC13 at 20 °C (Adv. Civ. Eng. 2022, article 9405338, table 2): its relative moduli
 /// times its instantaneous 1550 MPa, τ from 10⁻⁵ to 10³ s; shifted by Arrhenius with
@@ -30,17 +31,8 @@ fn compact(json: &str) -> String {
 }
 
 fn scene(set: &[String]) -> Result<Scene, fracfit_specimen::scene::SceneError> {
-    let text = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../examples/dct_homogeneous.json"
-    ))
-    .expect("scene");
-    let mut all = vec![
-        "packing.radius_mm=1.5".to_string(),
-        "solver.level=full".to_string(),
-    ];
-    all.extend(set.iter().cloned());
-    Scene::parse(&text, &all)
+    let base = ["packing.radius_mm=1.5", "solver.level=full"];
+    example_with("dct_homogeneous.json", &base, set)
 }
 
 fn run(set: &[String]) -> Simulation {
@@ -54,24 +46,12 @@ fn viscoelastic(series: &str, more: &[&str]) -> Vec<String> {
     set
 }
 
-/// Within `pct` of the reference's peak everywhere, and at the peak; the differences (%).
-fn assert_close(what: &str, a: &Simulation, b: &Simulation, pct: f64) -> (f64, f64) {
-    let (rms, worst) = curve_difference_pct(&b.summary.curve, &a.summary.curve);
-    let peak = 100.0 * (a.summary.peak_force_n / b.summary.peak_force_n - 1.0);
-    println!("{what}: RMS {rms:.2e} %, worst {worst:.2e} %, peak {peak:.2e} % of peak");
-    assert!(
-        worst <= pct && peak.abs() <= pct,
-        "{what}: worst {worst} %, peak {peak} % (limit {pct} %)"
-    );
-    (rms, worst)
-}
-
 #[test]
 fn at_a_very_high_rate_the_dct_is_the_elastic_run_with_the_glassy_modulus() {
     // Every step lasts ~10⁻⁹ s against τ ≥ 1 s: the arms have no time to relax.
     let fast = run(&viscoelastic(LIMITS, &["loading.cmod_rate_mm_per_s=1e6"]));
     let glassy = run(&["material.youngs_modulus_gpa=14.2".to_string()]);
-    assert_close("glassy limit", &fast, &glassy, 1.0);
+    assert_curves_close("glassy limit", &fast, &glassy, 1.0);
     let v = fast.summary.viscoelastic.expect("a viscoelastic summary");
     assert!((v.glassy_modulus_gpa - 14.2).abs() < 1e-12, "{v:?}");
 }
@@ -88,7 +68,7 @@ fn at_a_very_low_rate_the_dct_is_the_elastic_run_with_the_equilibrium_modulus() 
         ],
     ));
     let relaxed = run(&["material.youngs_modulus_gpa=4.0".to_string()]);
-    assert_close("equilibrium limit", &slow, &relaxed, 1.0);
+    assert_curves_close("equilibrium limit", &slow, &relaxed, 1.0);
 }
 
 #[test]

@@ -8,6 +8,7 @@ use fracfit_specimen::scene::Scene;
 use fracfit_specimen::simulate::{
     CondensationCache, Simulation, curve_difference_pct, simulate, simulate_cached,
 };
+use fracfit_tests::{same_steps_difference, worst_balance};
 
 /// SBS-AC13 at 20 °C (Adv. Civ. Eng. 2022, article 9405338, table 2), as in
 /// `examples/dct_viscoelastic.json`, whose scene these runs take at R = 1.5 mm.
@@ -27,13 +28,6 @@ fn scene(level: &str, more: &[&str]) -> Scene {
 
 fn run(level: &str, more: &[&str]) -> Simulation {
     simulate(&scene(level, more), &mut |_| {}).expect("runs")
-}
-
-fn worst_balance(sim: &Simulation) -> f64 {
-    sim.records
-        .iter()
-        .map(|r| r.energy_balance_error())
-        .fold(0.0, f64::max)
 }
 
 #[test]
@@ -83,16 +77,7 @@ fn with_the_same_steps_the_reduced_level_is_the_full_levels_equilibrium() {
     ];
     let full = run("full", &fixed);
     let reduced = run("reduced", &fixed);
-    assert_eq!(full.records.len(), reduced.records.len());
-    let worst = full
-        .records
-        .iter()
-        .zip(&reduced.records)
-        .map(|(f, r)| {
-            assert_eq!(f.cmod_m, r.cmod_m);
-            (f.force_n - r.force_n).abs() / full.summary.peak_force_n
-        })
-        .fold(0.0, f64::max);
+    let worst = same_steps_difference(&full, &reduced);
     println!("worst force difference {:.2e} of peak", worst);
     // The history read on the operator with the open pin contacts released, not on K0's:
     // read on K0's, the second step was 0.4 % off already.

@@ -11,7 +11,7 @@
 use fracfit_dem::constraints::{Component, Constraints, Loads};
 use fracfit_dem::elastic::SpringStiffness;
 use fracfit_dem::model::{Assembly, Bond, Particles};
-use fracfit_dem::viscoelastic::bulk::Bulk;
+use fracfit_dem::viscoelastic::bulk::{Bulk, BulkGroup};
 use fracfit_dem::viscoelastic::{Prony, PronyTerm, Shift, hereditary_stress_pa};
 
 /// Columns and rows of the square lattice.
@@ -228,4 +228,90 @@ fn a_colder_strip_is_the_reference_strip_pulled_faster_by_a_t() {
         .fold(0.0, f64::max);
     println!("a_T = {a_t:.1}: worst {worst:.2e} between the cold and the fast strip");
     assert!(worst < 1e-9, "worst relative difference {worst}");
+}
+
+/// The end's reaction (N) at each of `points` for a bulk whose bond `k` follows
+/// `groups[of_bond(k)]`, with the energy dissipated at the end (J).
+fn grouped_reactions(
+    groups: Vec<BulkGroup>,
+    of_bond: impl Fn(usize) -> u8,
+    points: &[(f64, f64)],
+) -> (Vec<f64>, f64) {
+    let a = strip();
+    let loads = Loads::none(a.particles.len(), 0);
+    let of_bond: Vec<u8> = (0..a.bonds.len()).map(of_bond).collect();
+    let mut bulk = Bulk::grouped(&a, groups, of_bond.into()).expect("bulk");
+    let mut t = 0.0;
+    let mut out = Vec::new();
+    for &(t_next, end_m) in points {
+        let step = bulk
+            .step(&pulled(&a, end_m), &loads, t_next - t)
+            .expect("step");
+        out.push(end_reaction_n(&step.solution.reaction));
+        t = t_next;
+    }
+    (out, bulk.dissipated_j)
+}
+
+fn ramp_then_hold() -> Vec<(f64, f64)> {
+    (1..=40)
+        .map(|k| {
+            let t = 0.5 * k as f64;
+            (t, 1e-4 * (t / 10.0).min(1.0))
+        })
+        .collect()
+}
+
+#[test]
+fn two_groups_with_one_series_are_the_one_group_bulk() {
+    let group = || BulkGroup {
+        prony: asphalt(),
+        reference_pa: REFERENCE_PA,
+    };
+    let points = ramp_then_hold();
+    let (one, one_j) = grouped_reactions(vec![group()], |_| 0, &points);
+    let (two, two_j) = grouped_reactions(vec![group(), group()], |k| (k % 2) as u8, &points);
+    for (a, b) in one.iter().zip(&two) {
+        assert!((a - b).abs() <= 1e-12 * a.abs(), "{a} N against {b} N");
+    }
+    assert!(
+        (one_j - two_j).abs() <= 1e-12 * one_j,
+        "{one_j} J, {two_j} J"
+    );
+}
+
+#[test]
+fn an_elastic_group_does_not_relax_and_an_elastic_strip_is_the_linear_solve() {
+    let a = strip();
+    let loads = Loads::none(a.particles.len(), 0);
+    let unit = fracfit_dem::linear::solve(&a, &pulled(&a, 1.0), &loads).expect("elastic");
+    let per_m = end_reaction_n(&unit.reaction);
+    let elastic = BulkGroup {
+        prony: Prony::elastic(REFERENCE_PA),
+        reference_pa: REFERENCE_PA,
+    };
+    let points = ramp_then_hold();
+    let (all, dissipated_j) = grouped_reactions(vec![elastic.clone()], |_| 0, &points);
+    for (f, (_, end_m)) in all.iter().zip(&points) {
+        assert!(
+            (f - per_m * end_m).abs() <= 1e-9 * (per_m * end_m).abs(),
+            "{f} N"
+        );
+    }
+    assert_eq!(dissipated_j, 0.0);
+    // Half the bonds viscous: while the strain holds (t > 10 s) the force relaxes, but not
+    // below what the elastic half carries alone, and the viscous half dissipates.
+    let viscous = BulkGroup {
+        prony: asphalt(),
+        reference_pa: REFERENCE_PA,
+    };
+    let (mixed, mixed_j) = grouped_reactions(vec![elastic, viscous], |k| (k % 2) as u8, &points);
+    let held = &mixed[19..];
+    assert!(
+        held.windows(2).all(|w| w[1] <= w[0]),
+        "the held strip relaxes: {held:?}"
+    );
+    let (last, full) = (held[held.len() - 1], per_m * 1e-4);
+    assert!(last < full && last > 0.2 * full, "{last} N of {full} N");
+    assert!(mixed_j > 0.0);
 }

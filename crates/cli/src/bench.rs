@@ -37,7 +37,8 @@ pub struct BenchArgs {
     pub explicit_cmod_mm: Option<f64>,
     /// Run only this group: `ligament` (the homogeneous DC(T) levels), `everywhere` (its
     /// `"everywhere"` region at R = 1.0 mm), `heterogeneous` (case 2 at R = 0.7 mm) or
-    /// `viscoelastic` (the viscoelastic DC(T) and its elastic twin, full and reduced).
+    /// `viscoelastic` (the viscoelastic DC(T) and its elastic twin, full and reduced, and
+    /// case 2 with a viscoelastic mastic and interface against its elastic twin).
     #[arg(long, value_name = "GROUP")]
     pub only: Option<String>,
     /// Instead of the levels: both specimens' peak, CMOD at peak and initial slope at

@@ -72,3 +72,23 @@ fn simulate_refuses_a_bad_prony_series_naming_the_field() {
         assert!(!stderr.contains("panicked"), "{set}: {stderr}");
     }
 }
+
+#[test]
+fn simulate_refuses_a_bad_phase_series_naming_the_phases_field() {
+    let scene = example("dct_heterogeneous_case2.json");
+    let out = fracfit(&[
+        "simulate",
+        &scene,
+        "--set",
+        "fracture_region=ligament",
+        "--set",
+        r#"microstructure.phases.mastic.viscoelastic={"prony":[{"modulus_gpa":1,"tau_s":0}]}"#,
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("microstructure.phases.mastic.viscoelastic.prony[0].tau_s"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}

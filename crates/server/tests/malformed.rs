@@ -459,5 +459,18 @@ fn viscoelastic_cases(post: &Method) -> Vec<common::refusals::Bad> {
             422,
             Some("scene.material.viscoelastic.relaxation_time_scale"),
         ),
+        bad(
+            post.clone(),
+            "/v1/simulations",
+            "application/json",
+            json!({"scene": "dct_heterogeneous_case2", "set": [
+                "fracture_region=ligament",
+                "microstructure.phases.mastic.viscoelastic={\"prony\":[{\"modulus_gpa\":1,\"tau_s\":-1}]}",
+            ]})
+            .to_string()
+            .into_bytes(),
+            422,
+            Some("scene.microstructure.phases.mastic.viscoelastic.prony[0].tau_s"),
+        ),
     ]
 }

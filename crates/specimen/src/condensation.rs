@@ -177,11 +177,14 @@ impl CondensationCache {
 }
 
 impl CondensationCache {
-    /// The key of a viscoelastic scene's condensations: the scene's, its bulk and E.
+    /// The key of a viscoelastic scene's condensations: the scene's, its bulk's series and
+    /// rate, and E (the scene fixes the bonds' groups).
     pub(crate) fn viscous_key(scene: &Scene, bulk: &BulkSpec) -> String {
         format!(
-            "{} {bulk:?} {}",
+            "{} {:?} {} {}",
             Self::key(scene, None),
+            bulk.groups,
+            bulk.cmod_rate_m_per_s,
             scene.reference_modulus_gpa()
         )
     }

@@ -111,6 +111,8 @@ pub struct Model {
     pub particle_phase: Vec<Phase>,
     /// Phase of each cohesive element (the first `cohesive_bonds` elements).
     pub cohesive_phase: Vec<BondPhase>,
+    /// Phase of each of the assembly's (elastic) bonds.
+    pub bond_phase: Vec<BondPhase>,
     /// Bonds per phase.
     pub bond_counts: BTreeMap<BondPhase, usize>,
     /// Particle counts per phase (heterogeneous scenes).
@@ -127,5 +129,19 @@ impl Model {
             load_group: self.load_group,
             gauge: &self.gauge,
         }
+    }
+
+    /// The bulk group of each assembly bond in a heterogeneous scene, in the order of
+    /// [`crate::microstructure::Phases::named`] (empty for a homogeneous one: one group).
+    pub fn bulk_groups(&self) -> std::sync::Arc<[u8]> {
+        self.bond_phase
+            .iter()
+            .filter_map(|p| match p {
+                BondPhase::Homogeneous => None,
+                BondPhase::Aggregate => Some(0),
+                BondPhase::Mastic => Some(1),
+                BondPhase::Interface => Some(2),
+            })
+            .collect()
     }
 }

@@ -6,6 +6,7 @@ use std::time::Instant;
 use fracfit_dem::DemError;
 use fracfit_dem::quasi_static::{self, Progress, Record, Settings, StopReason};
 use fracfit_dem::reduced;
+use fracfit_dem::viscoelastic::bulk::BulkSpec;
 
 use crate::build::Growth;
 pub use crate::build::{build, build_with};
@@ -63,7 +64,7 @@ fn solve_lazy(
 fn solve_full(scene: &Scene, progress: &mut dyn FnMut(&Progress)) -> Result<Solved, SimulateError> {
     let model = build(scene)?;
     let settings = settings(scene, &model);
-    let run = match scene.bulk()? {
+    let run = match scene.bulk()?.map(|b| on_bonds(b, &model)) {
         Some(bulk) => quasi_static::run_viscoelastic(&model.problem(), &settings, &bulk, progress)?,
         None => quasi_static::run(&model.problem(), &settings, progress)?,
     };
@@ -127,7 +128,7 @@ fn solve_reduced(
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Solved, SimulateError> {
     if let Some(bulk) = scene.bulk()? {
-        return solve_reduced_viscous(scene, &bulk, cache, progress);
+        return solve_reduced_viscous(scene, bulk, cache, progress);
     }
     let everywhere = scene.fracture_region == crate::scene::FractureRegion::Everywhere;
     let mut growth = Growth {
@@ -196,15 +197,17 @@ fn solve_reduced(
 /// to grow).
 fn solve_reduced_viscous(
     scene: &Scene,
-    bulk: &fracfit_dem::viscoelastic::bulk::BulkSpec,
+    bulk: BulkSpec,
     cache: &mut CondensationCache,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Solved, SimulateError> {
     let model = build(scene)?;
     let settings = settings(scene, &model);
-    let key = CondensationCache::viscous_key(scene, bulk);
-    let mut level = reduced::ViscousReducedLevel::new(&model.problem(), bulk, settings.max_step_m)?
-        .with_condensations(&cache.viscous(&key));
+    let bulk = on_bonds(bulk, &model);
+    let key = CondensationCache::viscous_key(scene, &bulk);
+    let mut level =
+        reduced::ViscousReducedLevel::new(&model.problem(), &bulk, settings.max_step_m)?
+            .with_condensations(&cache.viscous(&key));
     let run = quasi_static::drive(&mut level, &model.elements, &settings, progress);
     cache.keep_run(key, level.condensations(), level.condensations_made());
     let run = run?;
@@ -212,6 +215,14 @@ fn solve_reduced_viscous(
         setup_s: level.condensing_s(),
         ..Solved::once(model, run, None)
     })
+}
+
+/// A scene's viscoelastic bulk with the groups of `model`'s bonds.
+fn on_bonds(bulk: BulkSpec, model: &Model) -> BulkSpec {
+    BulkSpec {
+        bond_groups: model.bulk_groups(),
+        ..bulk
+    }
 }
 
 /// Solver settings from the scene (SI).
@@ -275,12 +286,12 @@ fn viscoelastic_summary(
     scene: &Scene,
     peak_cmod_m: f64,
 ) -> Result<Option<ViscoelasticSummary>, SceneError> {
-    let Some(v) = &scene.material.viscoelastic else {
+    let Some((v, field)) = scene.matrix_viscoelastic() else {
         return Ok(None);
     };
     let rate = scene.loading.cmod_rate_mm_per_s;
-    let prony = v.prony()?;
-    let shift_factor = v.shift_factor(scene.loading.temperature_c)?;
+    let prony = v.prony(&field)?;
+    let shift_factor = v.shift_factor(&field, scene.loading.temperature_c)?;
     let at_test = prony.shifted(shift_factor);
     Ok(Some(ViscoelasticSummary {
         temperature_c: scene.loading.temperature_c,
@@ -421,7 +432,7 @@ pub fn simulate_cached(
             stored_j: last.stored_j,
             dissipated_j: last.dissipated_j,
             friction_j: last.friction_j,
-            viscous_j: scene.material.viscoelastic.as_ref().map(|_| last.viscous_j),
+            viscous_j: scene.matrix_viscoelastic().map(|_| last.viscous_j),
         },
         ligament_mm: 1e3 * model.crack.ligament_m(),
         steps: records.len() - 1,

@@ -5,8 +5,13 @@
 //! The bonds off the fracture region follow the series; the cohesive bonds keep
 //! `material.youngs_modulus_gpa` for their elastic branch (their softening is rate-independent
 //! as before), and ν is constant, so both springs of a bulk bond relax alike.
+//!
+//! A heterogeneous scene gives a series per phase instead
+//! (`microstructure.phases.<phase>.viscoelastic`): each bond off the fracture region follows
+//! its phase's series (aggregate–aggregate, mastic–mastic, interface), a phase without one
+//! stays elastic, and each series has its own shift.
 
-use fracfit_dem::viscoelastic::bulk::BulkSpec;
+use fracfit_dem::viscoelastic::bulk::BulkGroup;
 use fracfit_dem::viscoelastic::{Prony, PronyTerm, Shift, ViscoelasticError};
 use serde::{Deserialize, Serialize};
 
@@ -46,11 +51,13 @@ fn unit_scale() -> f64 {
     1.0
 }
 
-const FIELD: &str = "material.viscoelastic";
+/// Where a homogeneous scene's series is.
+pub const MATERIAL_FIELD: &str = "material.viscoelastic";
 
 impl ViscoelasticSpec {
-    /// The series at the reference temperature, checked, naming the field.
-    pub fn prony(&self) -> Result<Prony, SceneError> {
+    /// The series at the reference temperature, checked, naming the fields under `field`
+    /// (where the scene holds this series).
+    pub fn prony(&self, field: &str) -> Result<Prony, SceneError> {
         let terms = self
             .prony
             .iter()
@@ -61,63 +68,62 @@ impl ViscoelasticSpec {
             .collect();
         Prony::new(1e9 * self.equilibrium_gpa, terms).map_err(|e| {
             let field = match &e {
-                ViscoelasticError::Empty => format!("{FIELD}.prony"),
-                ViscoelasticError::Equilibrium(_) => format!("{FIELD}.equilibrium_gpa"),
+                ViscoelasticError::Empty => format!("{field}.prony"),
+                ViscoelasticError::Equilibrium(_) => format!("{field}.equilibrium_gpa"),
                 ViscoelasticError::Modulus { index, .. } => {
-                    format!("{FIELD}.prony[{index}].modulus_gpa")
+                    format!("{field}.prony[{index}].modulus_gpa")
                 }
-                ViscoelasticError::Tau { index, .. } => format!("{FIELD}.prony[{index}].tau_s"),
-                _ => FIELD.to_string(),
+                ViscoelasticError::Tau { index, .. } => format!("{field}.prony[{index}].tau_s"),
+                _ => field.to_string(),
             };
             SceneError::field(field, e.to_string())
         })
     }
 
     /// The shift factor a_T at `temperature_c` (1 without a shift, or at no temperature).
-    pub fn shift_factor(&self, temperature_c: Option<f64>) -> Result<f64, SceneError> {
+    pub fn shift_factor(&self, field: &str, temperature_c: Option<f64>) -> Result<f64, SceneError> {
         match (&self.shift, temperature_c) {
             (Some(shift), Some(t)) => shift
                 .factor(t)
-                .map_err(|e| SceneError::field(format!("{FIELD}.shift"), e.to_string())),
+                .map_err(|e| SceneError::field(format!("{field}.shift"), e.to_string())),
             _ => Ok(1.0),
         }
     }
 
-    /// What the driver runs: the series shifted to `temperature_c` (τ × a_T), the modulus
-    /// the bonds' springs were built with (GPa) and the CMOD rate (mm/s).
-    pub fn bulk(
+    /// What the driver runs of this series: shifted to `temperature_c` (τ × a_T), with the
+    /// modulus the bonds' springs were built with (GPa).
+    pub fn group(
         &self,
+        field: &str,
         temperature_c: Option<f64>,
         reference_gpa: f64,
-        cmod_rate_mm_per_s: f64,
-    ) -> Result<BulkSpec, SceneError> {
+    ) -> Result<BulkGroup, SceneError> {
         let scale = self.relaxation_time_scale;
         if !(scale.is_finite() && scale > 0.0) {
             return Err(SceneError::field(
-                format!("{FIELD}.relaxation_time_scale"),
+                format!("{field}.relaxation_time_scale"),
                 format!("must be a positive finite number, got {scale}"),
             ));
         }
         let prony = self
-            .prony()?
-            .shifted(self.shift_factor(temperature_c)? * scale);
+            .prony(field)?
+            .shifted(self.shift_factor(field, temperature_c)? * scale);
         if prony
             .terms
             .iter()
             .any(|t| !(t.tau_s.is_finite() && t.tau_s > 0.0))
         {
             return Err(SceneError::field(
-                format!("{FIELD}.shift"),
+                format!("{field}.shift"),
                 format!(
                     "the shifted relaxation times are not positive finite numbers at {} °C",
                     temperature_c.unwrap_or(f64::NAN)
                 ),
             ));
         }
-        Ok(BulkSpec {
+        Ok(BulkGroup {
             prony,
             reference_pa: 1e9 * reference_gpa,
-            cmod_rate_m_per_s: 1e-3 * cmod_rate_mm_per_s,
         })
     }
 }

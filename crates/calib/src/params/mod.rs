@@ -147,17 +147,17 @@ impl Param {
             Self::KinkOpeningRatio => m.softening_kink.opening_ratio,
             Self::KinkForceRatio => m.softening_kink.force_ratio,
             // Outside a viscoelastic scene: refused by `Space::new`.
-            Self::RelaxationTimeScale => m
-                .viscoelastic
-                .as_ref()
-                .map_or(f64::NAN, |v| v.relaxation_time_scale),
+            Self::RelaxationTimeScale => scene
+                .matrix_viscoelastic()
+                .map_or(f64::NAN, |(v, _)| v.relaxation_time_scale),
             // A phase value outside a heterogeneous scene: refused by `Space::new`.
             Self::Phase(..) => f64::NAN,
         }
     }
 
     /// Sets the value in a scene. In a heterogeneous scene strength, Gf and E scale all
-    /// three phases by the mastic's change, keeping their ratios (Table 5: 2.85 : 1 : 0.91).
+    /// three phases by the mastic's change, keeping their ratios (Table 5: 2.85 : 1 : 0.91),
+    /// and the relaxation-time scale every phase's series by the matrix's.
     pub fn set(self, scene: &mut Scene, value: f64) {
         if let Self::Phase(p, v) = self {
             if let Some(m) = scene.microstructure.as_mut() {
@@ -171,6 +171,18 @@ impl Param {
             return;
         }
         let old = self.get(scene);
+        if self == Self::RelaxationTimeScale {
+            // Every series by the matrix's change: the phases share the binder's times.
+            let factor = if old > 0.0 { value / old } else { 1.0 };
+            for v in scene.viscoelastic_mut() {
+                v.relaxation_time_scale = if v.relaxation_time_scale == old {
+                    value
+                } else {
+                    v.relaxation_time_scale * factor
+                };
+            }
+            return;
+        }
         if let Some(micro) = scene.microstructure.as_mut()
             && matches!(
                 self,
@@ -194,12 +206,7 @@ impl Param {
             Self::YoungsModulus => m.youngs_modulus_gpa = value,
             Self::KinkOpeningRatio => m.softening_kink.opening_ratio = value,
             Self::KinkForceRatio => m.softening_kink.force_ratio = value,
-            Self::RelaxationTimeScale => {
-                if let Some(v) = m.viscoelastic.as_mut() {
-                    v.relaxation_time_scale = value;
-                }
-            }
-            Self::Phase(..) => {}
+            Self::RelaxationTimeScale | Self::Phase(..) => {}
         }
     }
 
@@ -208,9 +215,9 @@ impl Param {
     /// the phase states.
     fn refused_by(self, scene: &Scene) -> Option<String> {
         if self == Self::RelaxationTimeScale {
-            return scene.material.viscoelastic.is_none().then(|| {
+            return scene.matrix_viscoelastic().is_none().then(|| {
                 format!(
-                    "{} needs a viscoelastic bulk (material.viscoelastic); this scene's is elastic",
+                    "{} needs a viscoelastic bulk (material.viscoelastic, or a phase's); this scene's is elastic",
                     self.key()
                 )
             });

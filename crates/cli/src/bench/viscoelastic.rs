@@ -1,6 +1,8 @@
 //! The viscoelastic bulk's group of `fracfit bench`: `examples/dct_viscoelastic.json` on the
 //! full and reduced levels at their own steps, against its elastic twin (the same scene with
-//! the bulk elastic at the glassy modulus) in the same run.
+//! the bulk elastic at the glassy modulus) in the same run; and the seed's case 2 microfabric
+//! on its ligament with the same series in its mastic and interface (the aggregate elastic)
+//! on the reduced level, against its elastic twin.
 
 use fracfit_specimen::Scene;
 use fracfit_specimen::simulate::{CondensationCache, Summary, simulate_cached};
@@ -20,6 +22,34 @@ fn elastic_twin() -> anyhow::Result<String> {
         material.remove("viscoelastic");
     }
     Ok(serde_json::to_string(&scene)?)
+}
+
+/// The seed's case 2 microfabric.
+const CASE2: &str = include_str!("../../../../examples/dct_heterogeneous_case2.json");
+
+/// Case 2 on its ligament at −10 °C with its mastic and interface at the series' glassy
+/// modulus, relaxing by the series if `relaxing`.
+fn phased(relaxing: bool) -> anyhow::Result<Vec<String>> {
+    let series = serde_json::from_str::<serde_json::Value>(VISCOELASTIC)?
+        .pointer("/material/viscoelastic")
+        .cloned()
+        .ok_or_else(|| anyhow::anyhow!("the example has no material.viscoelastic"))?;
+    let glassy = Scene::parse(VISCOELASTIC, &[])?.material.youngs_modulus_gpa;
+    let mut set = vec![
+        "fracture_region=ligament".to_string(),
+        "loading.temperature_c=-10".to_string(),
+    ];
+    for phase in ["mastic", "interface"] {
+        set.push(format!(
+            "microstructure.phases.{phase}.youngs_modulus_gpa={glassy}"
+        ));
+        if relaxing {
+            set.push(format!(
+                "microstructure.phases.{phase}.viscoelastic={series}"
+            ));
+        }
+    }
+    Ok(set)
 }
 
 /// A calibration's second run on the reduced level: the scene at `r` mm with its strength
@@ -46,10 +76,21 @@ fn next_calibration_run(r: f64) -> anyhow::Result<Summary> {
 
 /// The viscoelastic runs (the full level the reference), a calibration's next run on the
 /// reduced level, and the elastic twin's, at `r` mm.
-pub(super) fn groups(r: f64) -> anyhow::Result<[Group; 3]> {
+pub(super) fn groups(r: f64) -> anyhow::Result<[Group; 5]> {
     let elastic = elastic_twin()?;
     let run = |text: &str, level: &str| run_scene(text, r, level, Steps::Scene, &[]);
+    let phased_run = |relaxing: bool, name: &str| -> anyhow::Result<Group> {
+        let summary = run_scene(CASE2, r, "reduced", Steps::Scene, &phased(relaxing)?)?;
+        Ok(Group {
+            radius_mm: r,
+            levels: vec![(name.to_string(), summary)],
+            reference: name.to_string(),
+            up_to_mm: f64::INFINITY,
+        })
+    };
     Ok([
+        phased_run(true, PHASED_REDUCED)?,
+        phased_run(false, PHASED_ELASTIC)?,
         Group {
             radius_mm: r,
             levels: vec![
@@ -83,6 +124,8 @@ const VISCOUS_REDUCED: &str = "viscoelastic reduced, own steps";
 const VISCOUS_NEXT: &str = "viscoelastic reduced, a calibration's next run (σt + 5 %)";
 const ELASTIC_FULL: &str = "viscoelastic's elastic twin, full, own steps";
 const ELASTIC_REDUCED: &str = "viscoelastic's elastic twin, reduced, own steps";
+const PHASED_REDUCED: &str = "case 2 ligament, mastic and interface viscoelastic, reduced";
+const PHASED_ELASTIC: &str = "case 2 ligament, all elastic (its twin), reduced";
 
 /// Each viscoelastic run's time (setup included) against its elastic twin's, and the
 /// reduced against the full, per radius.
@@ -99,6 +142,7 @@ pub(super) fn print_ratios(rows: &[Row]) {
             (VISCOUS_FULL, ELASTIC_FULL),
             (VISCOUS_REDUCED, ELASTIC_REDUCED),
             (VISCOUS_NEXT, ELASTIC_REDUCED),
+            (PHASED_REDUCED, PHASED_ELASTIC),
         ] {
             if let (Some(v), Some(e)) = (time(viscous), time(elastic)) {
                 println!(

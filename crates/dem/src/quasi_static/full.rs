@@ -6,7 +6,7 @@ use super::system::BulkLoad;
 use super::system::System;
 use super::{Control, Level, LevelInput, LevelOutput, Problem, load_and_gauge, opening_gauge};
 use crate::error::DemError;
-use crate::viscoelastic::bulk::{Bulk, BulkSpec};
+use crate::viscoelastic::bulk::{Bulk, BulkSpec, SpringScale};
 
 /// The full system: every particle's DOFs.
 #[derive(Debug)]
@@ -27,8 +27,8 @@ struct Viscous<'a> {
     cmod_m: f64,
     /// Time step of the last solve (s), the one its commit advances the arms by.
     dt_s: f64,
-    /// The springs' scale the factor in the cache was made at (0 before the first).
-    factored_scale: f64,
+    /// The springs' scales the factor in the cache was made at (none before the first).
+    factored_scale: Option<SpringScale>,
 }
 
 /// Largest change of the bulk's spring scale a factor serves before a step refactors (–):
@@ -65,7 +65,7 @@ impl<'a> FullLevel<'a> {
             rate_m_per_s: spec.cmod_rate_m_per_s,
             cmod_m: 0.0,
             dt_s: 0.0,
-            factored_scale: 0.0,
+            factored_scale: None,
         });
         Ok(level)
     }
@@ -77,7 +77,11 @@ impl<'a> FullLevel<'a> {
         };
         let dt_s = time_step_s(control, v.cmod_m, v.rate_m_per_s)?;
         let scale = v.bulk.scale(dt_s);
-        if (scale / v.factored_scale - 1.0).abs() > REFACTOR_SCALE_CHANGE {
+        let change = v
+            .factored_scale
+            .as_ref()
+            .map_or(f64::INFINITY, |f| scale.change_from(f));
+        if change > REFACTOR_SCALE_CHANGE {
             // The incremental stiffness has moved far from the factor's.
             self.cache.stale = true;
         }
@@ -129,7 +133,7 @@ impl Level for FullLevel<'_> {
         if let (Some(v), Some(b)) = (&mut self.viscous, &self.system.bulk)
             && self.cache.factorisations > factorisations
         {
-            v.factored_scale = b.scale;
+            v.factored_scale = Some(b.scale.clone());
         }
         let out = out?;
         let (bulk_j, viscous_j, work_defect_j) = match (&self.viscous, dt_s) {

@@ -11,6 +11,7 @@ use crate::factor::{Factor, Pattern};
 use crate::kinematics::{BondGeometry, BondVector};
 use crate::linear::bond_geometries;
 use crate::model::Assembly;
+use crate::viscoelastic::bulk::SpringScale;
 
 /// Matrix stiffness given to an open contact or a failed bond, relative to its nominal
 /// stiffness: only in the iteration matrix, never in the forces, so that a particle held only
@@ -43,8 +44,8 @@ pub struct Evaluation {
 /// stiffness and the arms' history as forces ([`crate::viscoelastic::bulk`]).
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct BulkLoad {
-    /// E_inc(Δt)/E_ref (–).
-    pub scale: f64,
+    /// E_inc(Δt)/E_ref of each bond (–).
+    pub scale: SpringScale,
     /// History forces in global DOF order (N, N·m).
     pub history_n: Vec<f64>,
 }
@@ -58,6 +59,8 @@ pub struct System<'a> {
     bond_geoms: Vec<BondGeometry>,
     pattern: Pattern,
     elastic_values: Vec<f64>,
+    /// Where each bond's entries end in `elastic_values`.
+    bond_entries_end: Vec<usize>,
     element_scatter: Vec<Vec<Scatter>>,
     /// The bulk's step, when the bonds are viscoelastic; their energy is then the bulk's.
     pub(crate) bulk: Option<BulkLoad>,
@@ -120,11 +123,13 @@ impl<'a> System<'a> {
         let bond_geoms = bond_geometries(assembly)?;
         let mut entries = Vec::new();
         let mut elastic_values = Vec::new();
+        let mut bond_entries_end = Vec::with_capacity(assembly.bonds.len());
         for (bond, g) in assembly.bonds.iter().zip(&bond_geoms) {
             let k = local_matrix(g, bond.springs.kn_n_per_m, bond.springs.ks_n_per_m);
             for s in scatter(&map, &local_dofs(bond.i, bond.j), &mut entries) {
                 elastic_values.push(s.factor * k[s.a as usize][s.b as usize]);
             }
+            bond_entries_end.push(elastic_values.len());
         }
         let element_scatter = elements
             .iter()
@@ -139,6 +144,7 @@ impl<'a> System<'a> {
             bond_geoms,
             pattern,
             elastic_values,
+            bond_entries_end,
             element_scatter,
             bulk: None,
         })
@@ -167,8 +173,9 @@ impl<'a> System<'a> {
         let mut f = vec![0.0; u.len()];
         let mut stored_j = 0.0;
         let q_of = |dofs: &[usize; 6]| -> BondVector { std::array::from_fn(|k| u[dofs[k]]) };
-        let scale = self.bulk.as_ref().map_or(1.0, |b| b.scale);
-        for (bond, g) in self.assembly.bonds.iter().zip(&self.bond_geoms) {
+        let scale = |k: usize| self.bulk.as_ref().map_or(1.0, |b| b.scale.of_bond(k));
+        for (k, (bond, g)) in self.assembly.bonds.iter().zip(&self.bond_geoms).enumerate() {
+            let scale = scale(k);
             let dofs = local_dofs(bond.i, bond.j);
             let r = g.linear(&q_of(&dofs));
             let fn_n = bond.springs.kn_n_per_m * scale * r.normal_m;
@@ -210,7 +217,17 @@ impl<'a> System<'a> {
     pub fn factor(&self, responses: &[Response]) -> Result<Factor, DemError> {
         let mut values = self.elastic_values.clone();
         if let Some(b) = &self.bulk {
-            values.iter_mut().for_each(|v| *v *= b.scale);
+            match b.scale.uniform() {
+                Some(scale) => values.iter_mut().for_each(|v| *v *= scale),
+                None => {
+                    let mut start = 0;
+                    for (k, &end) in self.bond_entries_end.iter().enumerate() {
+                        let scale = b.scale.of_bond(k);
+                        values[start..end].iter_mut().for_each(|v| *v *= scale);
+                        start = end;
+                    }
+                }
+            }
         }
         for ((e, r), sc) in self
             .elements

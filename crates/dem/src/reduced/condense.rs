@@ -12,6 +12,7 @@ use crate::factor::Factor;
 use crate::quasi_static::iteration::GaugeVector;
 use crate::quasi_static::system::{BulkLoad, System};
 use crate::quasi_static::{Problem, load_and_gauge};
+use crate::viscoelastic::bulk::SpringScale;
 
 use super::operator::Operator;
 use super::woodbury::NewColumns;
@@ -75,7 +76,7 @@ impl Nominal {
     /// ([`crate::viscoelastic::bulk::Bulk::scale`]).
     pub(crate) fn with_bulk_scale(
         problem: &Problem<'_>,
-        bulk_scale: Option<f64>,
+        bulk_scale: Option<SpringScale>,
     ) -> Result<Self, DemError> {
         faer::set_global_parallelism(faer::Par::Seq);
         if problem
@@ -335,7 +336,7 @@ pub fn condense(problem: &Problem<'_>) -> Result<Condensed, DemError> {
 /// ([`Nominal::with_bulk_scale`]).
 pub(crate) fn condense_with_bulk_scale(
     problem: &Problem<'_>,
-    bulk_scale: Option<f64>,
+    bulk_scale: Option<SpringScale>,
 ) -> Result<Condensed, DemError> {
     let nominal = Nominal::with_bulk_scale(problem, bulk_scale)?;
     let vars: Vec<usize> = (0..2 * problem.elements.len()).collect();

@@ -101,6 +101,15 @@ impl Prony {
         })
     }
 
+    /// An elastic material as a series without arms: E(t) = E∞ = `modulus_pa` (a phase of a
+    /// viscoelastic bulk that does not relax).
+    pub fn elastic(modulus_pa: f64) -> Self {
+        Self {
+            equilibrium_pa: modulus_pa,
+            terms: Vec::new(),
+        }
+    }
+
     /// The glassy (instantaneous) modulus E∞ + Σ Eᵢ (Pa).
     pub fn glassy_pa(&self) -> f64 {
         self.equilibrium_pa + self.terms.iter().map(|t| t.modulus_pa).sum::<f64>()

@@ -36,6 +36,8 @@ pub struct Bonds {
     pub max_strength_n: f64,
     /// Phase of each cohesive element.
     pub cohesive_phase: Vec<BondPhase>,
+    /// Phase of each elastic bond.
+    pub elastic_phase: Vec<BondPhase>,
     /// Bonds (elastic and cohesive) per phase.
     pub counts: BTreeMap<BondPhase, usize>,
 }
@@ -246,6 +248,7 @@ pub fn bond_packing(
         watched: Vec::new(),
         max_strength_n,
         cohesive_phase: Vec::new(),
+        elastic_phase: Vec::new(),
         counts: BTreeMap::new(),
     };
     let pairs = touching_pairs(particles, CONTACT_TOLERANCE);
@@ -299,8 +302,12 @@ pub fn bond_packing(
             Kind::Watched => {
                 out.watched.push((i, j, rule.springs, max_strength(rule)));
                 out.elastic.push(elastic);
+                out.elastic_phase.push(phase);
             }
-            Kind::Elastic => out.elastic.push(elastic),
+            Kind::Elastic => {
+                out.elastic.push(elastic);
+                out.elastic_phase.push(phase);
+            }
             Kind::Cohesive => {
                 let strength_n = match region {
                     FractureRegion::Ligament => {

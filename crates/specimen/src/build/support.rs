@@ -93,6 +93,7 @@ pub fn finish(frame: Frame, prepared: Prepared, bonds: Bonds) -> Model {
         watched: bonds.watched,
         particle_phase: prepared.rules.into_phases(),
         cohesive_phase: bonds.cohesive_phase,
+        bond_phase: bonds.elastic_phase,
         bond_counts: bonds.counts,
         phase_counts: prepared.counts,
     }

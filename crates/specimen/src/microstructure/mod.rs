@@ -16,6 +16,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::SceneError;
 use crate::material::SofteningName;
 use crate::packing::Rect;
+use crate::viscoelastic::ViscoelasticSpec;
 
 /// Phase of a particle.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -76,7 +77,7 @@ impl BondPhase {
 
 /// One phase's material. E and ν may be left out for the interface only: its springs are
 /// then those of an aggregate and a mastic particle in series, eqs. (1)–(2).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PhaseSpec {
     /// Young's modulus E (GPa).
@@ -92,10 +93,14 @@ pub struct PhaseSpec {
     /// Softening shape; default: `material.softening`.
     #[serde(default)]
     pub softening: Option<SofteningName>,
+    /// The phase's bonds off the fracture region relax by this Prony series (see
+    /// [`crate::viscoelastic`]); absent, they are elastic.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub viscoelastic: Option<ViscoelasticSpec>,
 }
 
 /// The three phases.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Phases {
     /// Aggregate–aggregate bonds.

@@ -4,10 +4,10 @@
 
 use fracfit_dem::Plane;
 use fracfit_dem::error::require_positive;
-use fracfit_dem::viscoelastic::bulk::BulkSpec;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
+mod bulk;
 mod limits;
 mod overrides;
 
@@ -307,60 +307,6 @@ impl Scene {
             .as_ref()
             .and_then(|m| m.phases.mastic.youngs_modulus_gpa)
             .unwrap_or(self.material.youngs_modulus_gpa)
-    }
-
-    /// The viscoelastic bulk the driver runs at the test's temperature and rate, if the
-    /// material has one.
-    pub fn bulk(&self) -> Result<Option<BulkSpec>, SceneError> {
-        self.material
-            .viscoelastic
-            .as_ref()
-            .map(|v| {
-                v.bulk(
-                    self.loading.temperature_c,
-                    self.reference_modulus_gpa(),
-                    self.loading.cmod_rate_mm_per_s,
-                )
-            })
-            .transpose()
-    }
-
-    /// A viscoelastic bulk's limits: a homogeneous scene on its ligament, on the full or
-    /// reduced level (the ones that step it in time), a valid series and shift.
-    fn validate_bulk(&self) -> Result<(), SceneError> {
-        if let Some(t) = self.loading.temperature_c
-            && !(t.is_finite() && t > -273.15)
-        {
-            return Err(SceneError::field(
-                "loading.temperature_c",
-                format!("must be a temperature above absolute zero (°C), got {t}"),
-            ));
-        }
-        if self.material.viscoelastic.is_none() {
-            return Ok(());
-        }
-        let why = if self.microstructure.is_some() {
-            Some(("microstructure", "a viscoelastic bulk is not yet per phase"))
-        } else if self.fracture_region != FractureRegion::Ligament {
-            Some((
-                "fracture_region",
-                "a viscoelastic bulk needs bonds that stay intact: use \"ligament\"",
-            ))
-        } else if !matches!(
-            self.solver.level,
-            SolverLevel::Auto | SolverLevel::Full | SolverLevel::Reduced
-        ) {
-            Some((
-                "solver.level",
-                "a viscoelastic bulk runs on the full and reduced levels: use \"auto\", \"full\" or \"reduced\"",
-            ))
-        } else {
-            None
-        };
-        if let Some((field, reason)) = why {
-            return Err(SceneError::field(field, reason));
-        }
-        self.bulk().map(|_| ())
     }
 
     /// The solver level, resolving `"auto"`.
