@@ -23,22 +23,28 @@ fn rust_files(dir: &Path) -> Vec<PathBuf> {
     out
 }
 
-/// `autotests = false` in this crate: a test file without a `[[test]]` entry would never be
-/// compiled, and nothing would say so.
+/// `autotests = false` in this crate: a test file neither a `[[test]]` target nor a module
+/// of the suite would never be compiled, and nothing would say so.
 #[test]
-fn every_test_file_here_has_a_test_entry_in_the_manifest() {
+fn every_test_file_here_is_compiled() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR"));
     let manifest = std::fs::read_to_string(dir.join("Cargo.toml")).expect("Cargo.toml");
+    let suite = std::fs::read_to_string(dir.join("suite.rs")).expect("suite.rs");
     let mut files = 0;
     for f in std::fs::read_dir(dir).expect("tests dir").flatten() {
         let name = f.file_name().to_string_lossy().to_string();
-        if !name.ends_with(".rs") || name == "support.rs" {
+        let Some(stem) = name.strip_suffix(".rs") else {
+            continue;
+        };
+        if name == "support.rs" {
             continue;
         }
         files += 1;
+        let target = manifest.contains(&format!("path = \"{name}\""));
+        let module = suite.lines().any(|l| l.trim() == format!("mod {stem};"));
         assert!(
-            manifest.contains(&format!("path = \"{name}\"")),
-            "tests/{name} has no [[test]] entry in tests/Cargo.toml, so it never runs"
+            target || module,
+            "tests/{name} is neither a [[test]] in tests/Cargo.toml nor a module of suite.rs, so it never runs"
         );
     }
     assert!(files >= 15, "only {files} test files found");

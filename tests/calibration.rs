@@ -2,7 +2,7 @@
 //! example with both solvers, coverage of the reported ±2σ over 20 noise seeds, and the real
 //! Grégoire et al. (2013) curve.
 //!
-//! Print the figures with `cargo test -p fracfit-tests --test calibration -- --nocapture`.
+//! Print the figures with `cargo test -p fracfit-tests --test suite calibration -- --nocapture`.
 
 use std::sync::Arc;
 

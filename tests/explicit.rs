@@ -538,7 +538,7 @@ fn explicit_matches_quasi_static_on_a_coarse_seb_ligament() {
 
 /// The other acceptance-size cases: the DC(T) with bonds cohesive everywhere, and the SE(B)
 /// example both ways. About 8 minutes on one core together, so they are not in the suite:
-/// `cargo test --release -p fracfit-tests --test explicit -- --ignored --nocapture`.
+/// `cargo test --release -p fracfit-tests --test suite explicit -- --ignored --nocapture`.
 #[test]
 #[ignore = "about 8 minutes; run by hand with --ignored --nocapture, which prints the figures"]
 fn explicit_matches_quasi_static_at_r_1_0_on_dct_everywhere_and_seb_both_regions() {

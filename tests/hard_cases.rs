@@ -120,6 +120,54 @@ fn outcome(case_example: &str, set: &[String]) -> Outcome {
     kind.into()
 }
 
+/// Runs one case within its cap: its report lines, and what was wrong, if anything.
+fn check(case: &Case) -> (String, Option<String>) {
+    let (tx, rx) = mpsc::channel();
+    let (ex, set) = (case.example.clone(), case.set.clone());
+    let start = Instant::now();
+    // A run past its cap is reported and left behind: the test fails either way.
+    std::thread::spawn(move || {
+        let _ = tx.send(outcome(&ex, &set));
+    });
+    let got = rx
+        .recv_timeout(case.time_cap)
+        .unwrap_or_else(|_| format!("still running after {:?}", case.time_cap).into());
+    let wall = start.elapsed().as_secs_f64();
+    let mut report = format!(
+        "{:<36} expected {:<32} got {:<32} {wall:.2} s, {} followed steps, {} snap-backs\n",
+        case.name,
+        case.expect,
+        got.kind,
+        got.followed_steps,
+        got.snap_backs.len()
+    );
+    for j in &got.snap_backs {
+        report += &format!(
+            "    snap-back at CMOD {:.5} mm: {:.1} N to {:.1} N, {:.3e} J\n",
+            j.cmod_mm, j.force_before_n, j.force_after_n, j.released_j
+        );
+    }
+    let path_ok = got.snap_backs.len() >= case.min_snap_backs
+        && got.followed_steps >= case.min_followed_steps;
+    let wrong = (got.kind != case.expect || !path_ok).then(|| {
+        format!(
+            "{}: expected {} (≥ {} snap-backs, ≥ {} followed steps), got {} ({}, {})",
+            case.name,
+            case.expect,
+            case.min_snap_backs,
+            case.min_followed_steps,
+            got.kind,
+            got.snap_backs.len(),
+            got.followed_steps
+        )
+    });
+    (report, wrong)
+}
+
+/// Cases run two at a time (the CI machine's cores), the longest caps first: each case's
+/// cap holds for its own run, which shares the machine with at most one other.
+const WORKERS: usize = 2;
+
 #[test]
 fn every_hard_case_ends_as_its_file_expects_within_its_time_cap() {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("hard_cases");
@@ -130,48 +178,31 @@ fn every_hard_case_ends_as_its_file_expects_within_its_time_cap() {
         .collect();
     paths.sort();
     assert!(paths.len() >= 10, "only {} hard cases", paths.len());
-    let mut wrong = Vec::new();
-    for path in &paths {
-        let case = read_case(path);
-        let (tx, rx) = mpsc::channel();
-        let (ex, set) = (case.example.clone(), case.set.clone());
-        let start = Instant::now();
-        // A run past its cap is reported and left behind: the test fails either way.
-        std::thread::spawn(move || {
-            let _ = tx.send(outcome(&ex, &set));
-        });
-        let got = rx
-            .recv_timeout(case.time_cap)
-            .unwrap_or_else(|_| format!("still running after {:?}", case.time_cap).into());
-        let wall = start.elapsed().as_secs_f64();
-        println!(
-            "{:<36} expected {:<32} got {:<32} {wall:.2} s, {} followed steps, {} snap-backs",
-            case.name,
-            case.expect,
-            got.kind,
-            got.followed_steps,
-            got.snap_backs.len()
-        );
-        for j in &got.snap_backs {
-            println!(
-                "    snap-back at CMOD {:.5} mm: {:.1} N to {:.1} N, {:.3e} J",
-                j.cmod_mm, j.force_before_n, j.force_after_n, j.released_j
-            );
+    let mut cases: Vec<Case> = paths.iter().map(|p| read_case(p)).collect();
+    // Popped from the end: the longest caps last in the vector.
+    cases.sort_by_key(|c| c.time_cap);
+    let queue = std::sync::Mutex::new(cases);
+    let done = std::sync::Mutex::new(Vec::new());
+    std::thread::scope(|s| {
+        for _ in 0..WORKERS {
+            s.spawn(|| {
+                loop {
+                    // The lock dropped before the run: a `while let` would hold it throughout.
+                    let next = queue.lock().expect("queue").pop();
+                    let Some(case) = next else { break };
+                    let (report, wrong) = check(&case);
+                    done.lock()
+                        .expect("results")
+                        .push((case.name, report, wrong));
+                }
+            });
         }
-        let path_ok = got.snap_backs.len() >= case.min_snap_backs
-            && got.followed_steps >= case.min_followed_steps;
-        if got.kind != case.expect || !path_ok {
-            wrong.push(format!(
-                "{}: expected {} (≥ {} snap-backs, ≥ {} followed steps), got {} ({}, {})",
-                case.name,
-                case.expect,
-                case.min_snap_backs,
-                case.min_followed_steps,
-                got.kind,
-                got.snap_backs.len(),
-                got.followed_steps
-            ));
-        }
+    });
+    let mut done = done.into_inner().expect("results");
+    done.sort_by(|a, b| a.0.cmp(&b.0));
+    for (_, report, _) in &done {
+        print!("{report}");
     }
+    let wrong: Vec<String> = done.into_iter().filter_map(|d| d.2).collect();
     assert!(wrong.is_empty(), "{wrong:#?}");
 }

@@ -2,7 +2,7 @@
 //! made from one strength and fracture energy, fitted together with those two parameters
 //! shared, each curve against its own scene; and the bad inputs of a joint fit.
 //!
-//! Print the figures with `cargo test --release -p fracfit-tests --test joint -- --nocapture`.
+//! Print the figures with `cargo test --release -p fracfit-tests --test suite joint -- --nocapture`.
 
 use std::sync::Arc;
 

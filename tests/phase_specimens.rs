@@ -9,7 +9,7 @@
 //! separately identifiable even with the beam: the joint fit lands in the second basin at
 //! mastic 2.61 MPa and says so.)
 //!
-//! Print the figures with `cargo test --release -p fracfit-tests --test phase_specimens -- --nocapture`.
+//! Print the figures with `cargo test --release -p fracfit-tests --test suite phase_specimens -- --nocapture`.
 
 use std::sync::{Arc, Mutex};
 

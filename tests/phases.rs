@@ -4,7 +4,7 @@
 //! profile-likelihood interval, and a parameter the profile determines to 5 % is recovered to
 //! 5 % (a tight interval around a wrong value fails). Case 2 at R = 1.5 mm to CMOD 0.5 mm (2.5–4 s a run), so the suite stays in its budget.
 //!
-//! Print the figures with `cargo test --release -p fracfit-tests --test phases -- --nocapture`.
+//! Print the figures with `cargo test --release -p fracfit-tests --test suite phases -- --nocapture`.
 
 use std::sync::Arc;
 

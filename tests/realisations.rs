@@ -4,7 +4,7 @@
 //! realisation's curve over at least 90 % of its points; the realisations run in parallel
 //! and give bit-identical curves on one thread or many. Case 2 at R = 1.5 mm to CMOD 0.5 mm.
 //!
-//! Print the figures with `cargo test --release -p fracfit-tests --test realisations -- --nocapture`.
+//! Print the figures with `cargo test --release -p fracfit-tests --test suite realisations -- --nocapture`.
 
 use fracfit_calib::realisations::{ForwardModel, Realisations};
 use fracfit_calib::residuals::interpolate;

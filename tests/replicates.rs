@@ -3,7 +3,7 @@
 //! each alone; the spread of the own fits against the truths' spread; an odd fourth specimen
 //! flagged as the outlier.
 //!
-//! Print the figures with `cargo test --release -p fracfit-tests --test replicates -- --nocapture`.
+//! Print the figures with `cargo test --release -p fracfit-tests --test suite replicates -- --nocapture`.
 
 use std::sync::Arc;
 

@@ -185,27 +185,3 @@ pub fn same_steps_difference(
         })
         .fold(0.0, f64::max)
 }
-
-#[cfg(test)]
-mod manifest {
-    /// Cargo compiles only the test files `Cargo.toml` lists (`autotests = false`: the files
-    /// sit beside it, not in a `tests/` folder): a file left out would silently never run.
-    #[test]
-    fn every_test_file_is_listed_in_the_manifest() {
-        let dir = env!("CARGO_MANIFEST_DIR");
-        let manifest = std::fs::read_to_string(format!("{dir}/Cargo.toml")).expect("Cargo.toml");
-        let mut missing = Vec::new();
-        for entry in std::fs::read_dir(dir).expect("the tests folder") {
-            let name = entry
-                .expect("entry")
-                .file_name()
-                .to_string_lossy()
-                .into_owned();
-            let listed = manifest.contains(&format!("path = \"{name}\""));
-            if name.ends_with(".rs") && name != "support.rs" && !listed {
-                missing.push(name);
-            }
-        }
-        assert!(missing.is_empty(), "not in tests/Cargo.toml: {missing:?}");
-    }
-}

@@ -4,7 +4,7 @@
 //! `relaxation_time_scale` is refused on an elastic scene, naming the field.
 //!
 //! Print the figures with
-//! `cargo test --release -p fracfit-tests --test viscoelastic_calibration -- --nocapture`.
+//! `cargo test --release -p fracfit-tests --test suite viscoelastic_calibration -- --nocapture`.
 
 use std::sync::Arc;
 

@@ -198,3 +198,65 @@ fn bad_viscoelastic_input_is_refused_naming_the_field() {
     // And the good one parses, so the refusals above are each their field's.
     scene(&viscoelastic(&good, &["loading.temperature_c=-10"])).expect("a good series");
 }
+
+/// An elastic scene runs as it did before the viscoelastic bulk: the curves of the commit
+/// before it (bf8a9c7^, `fracfit simulate … --json`) were bit-identical to this code's on the
+/// machine that recorded them; here within 10⁻¹² of them (another CPU's SIMD may round
+/// its sums otherwise), with the same number of points.
+#[test]
+fn regression_an_elastic_scene_gives_the_curves_it_gave_before_the_viscoelastic_bulk() {
+    let cases: [(&str, &[&str], usize, f64, f64); 4] = [
+        (
+            "dct_homogeneous.json",
+            &["packing.radius_mm=1.5", "solver.level=full"],
+            156,
+            3308.880550897226,
+            191532.94152420445,
+        ),
+        (
+            "dct_homogeneous.json",
+            &["packing.radius_mm=1.5", "solver.level=reduced"],
+            156,
+            3308.876235485172,
+            191535.08568703284,
+        ),
+        (
+            "dct_heterogeneous_case2.json",
+            &["packing.radius_mm=1.5", "fracture_region=ligament"],
+            153,
+            3655.762808795793,
+            207903.32170362235,
+        ),
+        (
+            "seb_asphalt.json",
+            &["packing.radius_mm=1.0"],
+            141,
+            1238.541435333724,
+            73351.90103498918,
+        ),
+    ];
+    for (example, set, points, peak_n, force_sum_n) in cases {
+        let sim = simulate(
+            &example_with(example, set, &[]).expect("scene"),
+            &mut |_| {},
+        )
+        .expect("runs");
+        let s = &sim.summary;
+        let sum: f64 = s.curve.iter().map(|p| p[1]).sum();
+        println!(
+            "{example} {set:?}: peak {} N, Σforce {sum} N, bit-identical {}",
+            s.peak_force_n,
+            s.peak_force_n == peak_n && sum == force_sum_n
+        );
+        assert_eq!(s.curve.len(), points, "{example} {set:?}");
+        assert!(
+            (s.peak_force_n / peak_n - 1.0).abs() <= 1e-12,
+            "{example} {set:?}: peak {} N against {peak_n} N",
+            s.peak_force_n
+        );
+        assert!(
+            (sum / force_sum_n - 1.0).abs() <= 1e-12,
+            "{example} {set:?}: Σforce {sum} N against {force_sum_n} N"
+        );
+    }
+}

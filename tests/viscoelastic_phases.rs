@@ -193,3 +193,49 @@ fn the_relaxation_time_scale_multiplies_every_phases_times() {
         }
     }
 }
+
+#[test]
+fn a_calibration_of_the_phased_microfabric_recovers_strength_and_gf_with_the_bulk_fixed() {
+    use fracfit_calib::twin::{TwinOptions, twin_curve};
+    use fracfit_calib::{SceneForward, SolverConfig, Space, calibrate};
+    let guess = scene(&binder_phases(
+        1.55,
+        Some(LITERATURE),
+        "reduced",
+        &["loading.temperature_c=-10"],
+    ))
+    .expect("scene");
+    // The truth: every phase's strength 10 % down and Gf 15 % up (the calibration scales
+    // the phases together, keeping their ratios).
+    let mut truth = guess.clone();
+    Param::Strength.set(&mut truth, 0.9 * Param::Strength.get(&guess));
+    Param::FractureEnergy.set(&mut truth, 1.15 * Param::FractureEnergy.get(&guess));
+    let options = TwinOptions {
+        relative_noise: 0.02,
+        seed: 7,
+        max_step_mm: 0.005,
+    };
+    let measured = twin_curve(&truth, &options).expect("twin curve");
+    let forward = SceneForward::new(&guess, measured.summary().final_cmod_mm);
+    let params = [Param::Strength, Param::FractureEnergy];
+    let space = Space::new(&guess, &params, &Default::default()).expect("space");
+    let r = calibrate(
+        &forward,
+        space,
+        std::slice::from_ref(&measured),
+        SolverConfig::default(),
+        std::sync::Arc::new(|_| {}),
+    )
+    .expect("calibration runs");
+    let errors: Vec<f64> = params
+        .iter()
+        .zip(["strength_mpa", "fracture_energy_j_m2"])
+        .map(|(p, name)| 100.0 * (r.parameters[name].value / p.get(&truth) - 1.0))
+        .collect();
+    println!(
+        "phased calibration: {} runs, {:.1} s; errors {errors:+.2?} % (strength, Gf)",
+        r.evaluations, r.wall_s
+    );
+    assert!(r.converged, "{}", r.termination);
+    assert!(errors.iter().all(|e| e.abs() <= 2.0), "{errors:?}");
+}
