@@ -129,8 +129,8 @@ pub struct LevelOutput {
 
 /// Drives a level through the CMOD steps: prediction, step control, energy, stopping. Where
 /// CMOD control cannot converge after its step cuts, the steps hold the energy the softening
-/// bonds dissipate (dissipation control, [`path_following`]) until the CMOD passes the point
-/// again.
+/// bonds dissipate (dissipation control, [`path_following`](super::path_following)) until
+/// the CMOD passes the point again.
 pub fn drive(
     level: &mut dyn Level,
     elements: &[Element],

@@ -3,6 +3,8 @@
 
 use std::sync::Arc;
 
+use rayon::prelude::*;
+
 use crate::DOFS_PER_PARTICLE;
 use crate::contact::Response;
 use crate::dofs::{DofMap, Slot};
@@ -19,6 +21,13 @@ use super::woodbury::NewColumns;
 
 /// Columns solved together when condensing.
 const BATCH: usize = 48;
+
+/// What one new variable's solve gives: γ, and A with the old and with the new variables.
+struct ColumnReading {
+    gamma: f64,
+    old: Vec<f64>,
+    new: Vec<f64>,
+}
 
 /// Sparse gradient of one element variable in unknown space, as (unknown, value).
 pub(crate) type Gradient = Vec<(usize, f64)>;
@@ -204,30 +213,55 @@ impl Nominal {
             gamma: Vec::with_capacity(k),
             d0: new.iter().map(|&v| self.d0[v]).collect(),
         };
-        let n = self.unknowns();
-        for start in (0..k).step_by(BATCH) {
-            let end = (start + BATCH).min(k);
-            let mut cols: Vec<Vec<f64>> = new[start..end]
-                .iter()
-                .map(|&v| {
-                    let mut c = vec![0.0; n];
-                    for (r, b) in &self.grads[v] {
-                        c[*r] += b;
-                    }
-                    c
-                })
+        // The batches' solves are independent: in parallel, each batch as it was (the same
+        // columns solved together, so the same bits), reduced at once to what it gives; a
+        // window of one batch per thread at a time bounds what waits to be copied.
+        let starts: Vec<usize> = (0..k).step_by(BATCH).collect();
+        let mut q = 0;
+        for window in starts.chunks(rayon::current_num_threads().max(1)) {
+            let readings: Vec<Vec<ColumnReading>> = window
+                .par_iter()
+                .map(|&start| self.batch_readings(old, new, start..(start + BATCH).min(k)))
                 .collect();
-            self.solve(&mut cols);
-            for (q, z) in (start..end).zip(&cols) {
-                out.gamma.push(self.gauge.value(z) - self.gauge.offset_m);
-                out.old
-                    .push(old.iter().map(|&i| sparse_dot(&self.grads[i], z)).collect());
-                for (p, &i) in new.iter().enumerate() {
-                    out.new[p * k + q] = sparse_dot(&self.grads[i], z);
+            for reading in readings.into_iter().flatten() {
+                out.gamma.push(reading.gamma);
+                out.old.push(reading.old);
+                for (p, v) in reading.new.into_iter().enumerate() {
+                    out.new[p * k + q] = v;
                 }
+                q += 1;
             }
         }
         out
+    }
+
+    /// The solves of new variables `new[batch]` (one multi-column solve), read by the
+    /// gauge, the `old` variables and every `new` one.
+    fn batch_readings(
+        &self,
+        old: &[usize],
+        new: &[usize],
+        batch: std::ops::Range<usize>,
+    ) -> Vec<ColumnReading> {
+        let n = self.unknowns();
+        let mut cols: Vec<Vec<f64>> = new[batch]
+            .iter()
+            .map(|&v| {
+                let mut c = vec![0.0; n];
+                for (r, b) in &self.grads[v] {
+                    c[*r] += b;
+                }
+                c
+            })
+            .collect();
+        self.solve(&mut cols);
+        cols.iter()
+            .map(|z| ColumnReading {
+                gamma: self.gauge.value(z) - self.gauge.offset_m,
+                old: old.iter().map(|&i| sparse_dot(&self.grads[i], z)).collect(),
+                new: new.iter().map(|&i| sparse_dot(&self.grads[i], z)).collect(),
+            })
+            .collect()
     }
 
     /// The operator of the element variables `vars`.
