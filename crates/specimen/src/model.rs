@@ -136,12 +136,7 @@ impl Model {
     pub fn bulk_groups(&self) -> std::sync::Arc<[u8]> {
         self.bond_phase
             .iter()
-            .filter_map(|p| match p {
-                BondPhase::Homogeneous => None,
-                BondPhase::Aggregate => Some(0),
-                BondPhase::Mastic => Some(1),
-                BondPhase::Interface => Some(2),
-            })
+            .filter_map(|p| p.index().map(|i| i as u8))
             .collect()
     }
 }

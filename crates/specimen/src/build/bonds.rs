@@ -63,12 +63,8 @@ impl BondRules {
             BondRules::Homogeneous(r) => (BondPhase::Homogeneous, r),
             BondRules::Phased { phases, rules } => {
                 let phase = BondPhase::between(phases[i], phases[j]);
-                let k = match phase {
-                    BondPhase::Aggregate => 0,
-                    BondPhase::Interface => 2,
-                    _ => 1,
-                };
-                (phase, &rules[k])
+                // `between` never gives the homogeneous phase.
+                (phase, &rules[phase.index().unwrap_or(1)])
             }
         }
     }

@@ -64,6 +64,17 @@ impl BondPhase {
         }
     }
 
+    /// Index of this phase in [`Phases::named`] (aggregate, mastic, interface); none for
+    /// the homogeneous material.
+    pub fn index(self) -> Option<usize> {
+        match self {
+            BondPhase::Homogeneous => None,
+            BondPhase::Aggregate => Some(0),
+            BondPhase::Mastic => Some(1),
+            BondPhase::Interface => Some(2),
+        }
+    }
+
     /// Lower-case name.
     pub fn name(self) -> &'static str {
         match self {
