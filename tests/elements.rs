@@ -10,7 +10,7 @@ use fracfit_specimen::Scene;
 use fracfit_specimen::validation::strip::{CrackOrientation, run_strip};
 use proptest::prelude::*;
 
-fn softening() -> impl Strategy<Value = Softening> {
+pub(crate) fn softening() -> impl Strategy<Value = Softening> {
     prop_oneof![
         Just(Softening::Linear),
         Just(Softening::PETERSSON),
@@ -23,7 +23,7 @@ fn softening() -> impl Strategy<Value = Softening> {
 }
 
 /// A cohesive bond with W well above the elastic energy ½S²/k.
-fn cohesive() -> impl Strategy<Value = CohesiveBond> {
+pub(crate) fn cohesive() -> impl Strategy<Value = CohesiveBond> {
     (
         1e6..1e9f64,
         0.0..1.0f64,
@@ -49,7 +49,7 @@ fn cohesive() -> impl Strategy<Value = CohesiveBond> {
         })
 }
 
-fn contact() -> impl Strategy<Value = FrictionalContact> {
+pub(crate) fn contact() -> impl Strategy<Value = FrictionalContact> {
     (1e6..1e9f64, 0.0..1.0f64, 0.0..1.0f64, 0.0..1e-6f64).prop_map(|(kn, r, mu, gap)| {
         FrictionalContact {
             kn_n_per_m: kn,
@@ -67,7 +67,7 @@ fn law() -> impl Strategy<Value = ElementLaw> {
     ]
 }
 
-fn element(law: ElementLaw, angle: f64) -> Element {
+pub(crate) fn element(law: ElementLaw, angle: f64) -> Element {
     let g = BondGeometry::new(
         [0.1, -0.2],
         [0.1 + 1e-3 * angle.cos(), -0.2 + 1e-3 * angle.sin()],

@@ -107,15 +107,24 @@ fn outcome(case_example: &str, set: &[String]) -> Outcome {
             };
         }
         Err(SimulateError::Scene(e)) => format!("scene_error:{}", e.field_name()),
-        // A residual far above any load is a divergence, and the error names its element.
-        Err(SimulateError::Solver(DemError::NoConvergence {
-            residual_n,
-            element: None,
-            ..
-        })) if residual_n > 1e8 => format!("no_convergence at {residual_n} N, no element named"),
-        Err(SimulateError::Solver(DemError::NoConvergence { .. })) => "no_convergence".into(),
-        Err(SimulateError::Solver(DemError::SingularSystem { .. })) => "singular".into(),
-        Err(e) => format!("other error: {e}"),
+        // A run that failed past its first step keeps what converged; its curve is checked.
+        Err(e) => match (e.solver_error(), e.partial()) {
+            (_, Some(p)) if p.records.len() < 2 || p.summary.curve.is_empty() => {
+                format!("a partial run with no steps: {e}")
+            }
+            // A residual far above any load is a divergence, and the error names its element.
+            (
+                Some(DemError::NoConvergence {
+                    residual_n,
+                    element: None,
+                    ..
+                }),
+                _,
+            ) if *residual_n > 1e8 => format!("no_convergence at {residual_n} N, no element named"),
+            (Some(DemError::NoConvergence { .. }), _) => "no_convergence".into(),
+            (Some(DemError::SingularSystem { .. }), _) => "singular".into(),
+            _ => format!("other error: {e}"),
+        },
     };
     kind.into()
 }

@@ -248,13 +248,12 @@ fn a_step_that_cannot_converge_is_a_typed_error_not_nan() {
         ],
     )
     .expect("scene");
-    match simulate(&scene, &mut |_| {}) {
-        Err(fracfit_specimen::simulate::SimulateError::Solver(
-            fracfit_dem::DemError::NoConvergence {
-                step, residual_n, ..
-            },
-        )) => {
-            assert!(step >= 1);
+    let err = simulate(&scene, &mut |_| {}).expect_err("one iteration cannot converge");
+    match err.solver_error() {
+        Some(fracfit_dem::DemError::NoConvergence {
+            step, residual_n, ..
+        }) => {
+            assert!(*step >= 1);
             assert!(residual_n.is_finite());
         }
         other => panic!("expected NoConvergence, got {other:?}"),
@@ -404,4 +403,41 @@ fn regression_dem_errors_named_scene_fields_that_do_not_exist() {
         .and_then(|s| build(&s).map(|_| ()))
         .expect_err("refused");
     assert_eq!(err.field_name(), "material.fracture_energy_j_m2", "{err}");
+}
+
+/// A run that fails after converged steps keeps them: its curve, crack events and energy
+/// account to the last one, the error beside them.
+#[test]
+fn regression_a_failed_run_returned_nothing_it_computed() {
+    let scene = fracfit_tests::example_scene(
+        "dct_homogeneous.json",
+        &[
+            "packing.radius_mm=1.5",
+            "solver.level=full",
+            "solver.max_iterations=14",
+            "solver.initial_step_mm=0.01",
+            "solver.min_step_mm=0.01",
+            "solver.max_step_mm=0.01",
+            "loading.max_cmod_mm=0.3",
+        ],
+    );
+    let err = simulate(&scene, &mut |_| {}).expect_err("the run cannot go on");
+    let partial = err.partial().expect("the converged steps");
+    let Some(fracfit_dem::DemError::NoConvergence { step, .. }) = err.solver_error() else {
+        panic!("expected NoConvergence, got {err}");
+    };
+    let s = &partial.summary;
+    println!("{err}");
+    assert!(s.steps >= 2, "{} steps", s.steps);
+    assert_eq!(
+        *step,
+        s.steps + 1,
+        "the error names the step after the last converged one"
+    );
+    assert_eq!(partial.records.len(), s.steps + 1);
+    assert_eq!(s.curve.len(), partial.records.len());
+    assert!(s.peak_force_n > 0.0);
+    assert!(s.energy_balance_error < 0.01);
+    assert_eq!(s.error, err.solver_error().map(ToString::to_string));
+    assert!(err.to_string().contains("last converged step"), "{err}");
 }

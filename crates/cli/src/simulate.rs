@@ -9,7 +9,7 @@ use clap::Args;
 use fracfit_dem::quasi_static::Progress;
 use fracfit_specimen::Scene;
 use fracfit_specimen::post::picture::Picture;
-use fracfit_specimen::simulate::{Simulation, Summary, simulate};
+use fracfit_specimen::simulate::{SimulateError, Simulation, Summary, simulate};
 
 use crate::plot::{Series, svg};
 
@@ -112,7 +112,12 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         }
         let _ = std::io::stderr().flush();
     };
-    let sim = simulate(&scene, &mut progress)?;
+    // A run that failed after converged steps still writes what it computed, then fails.
+    let (sim, error) = match simulate(&scene, &mut progress) {
+        Ok(sim) => (sim, None),
+        Err(SimulateError::Incomplete { error, partial }) => (*partial.0, Some(error)),
+        Err(e) => return Err(e.into()),
+    };
     if !quiet && terminal {
         eprintln!();
     }
@@ -138,7 +143,14 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
     } else {
         print_table(&sim.summary);
     }
-    Ok(())
+    match error {
+        None => Ok(()),
+        Some(e) => Err(anyhow::anyhow!(
+            "solver: {e}; the outputs above are the run to its last converged step (CMOD {:.4} \
+             mm)",
+            sim.summary.final_cmod_mm
+        )),
+    }
 }
 
 fn write_pictures(path: &Path, at_cmod_mm: &[f64], sim: &Simulation) -> anyhow::Result<()> {

@@ -583,3 +583,67 @@ fn calibrate_with_several_data_files_fits_replicates_and_plots_every_curve() {
         let _ = std::fs::remove_file(p);
     }
 }
+
+/// A run that cannot go on (fixed 0.01 mm steps, no cuts, 14 iterations a step) fails at
+/// step 5; what converged before it is written, with the error beside it.
+#[test]
+fn regression_a_failed_run_wrote_an_empty_json_and_no_curve() {
+    let dir = std::env::temp_dir().join(format!("fracfit-partial-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let curve = dir.join("curve.csv");
+    let scene = example("dct_homogeneous.json");
+    let args = [
+        "simulate",
+        &scene,
+        "--json",
+        "--quiet",
+        "--curve-out",
+        curve.to_str().expect("path"),
+    ];
+    let mut all: Vec<&str> = args.to_vec();
+    for s in failing_after_some_steps() {
+        all.extend(["--set", s]);
+    }
+    let out = fracfit(&all);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "the run must fail: {stderr}");
+    assert!(stderr.contains("did not converge"), "{stderr}");
+    assert!(stderr.contains("last converged step"), "{stderr}");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON on stdout");
+    let steps = v["steps"].as_u64().expect("steps");
+    assert!(steps >= 2, "{v}");
+    assert!(
+        v["error"]
+            .as_str()
+            .expect("error")
+            .contains("did not converge")
+    );
+    assert_eq!(
+        v["stop_reason"],
+        "stopped on a solver error after its last converged step"
+    );
+    assert_eq!(
+        v["curve"].as_array().expect("curve").len() as u64,
+        steps + 1
+    );
+    assert!(
+        v["energy_balance_error"].as_f64().expect("balance") < 0.01,
+        "{v}"
+    );
+    let rows = std::fs::read_to_string(&curve).expect("the curve file");
+    assert_eq!(rows.lines().count() as u64, steps + 2, "{rows}");
+}
+
+/// Overrides under which the homogeneous DC(T) at R = 1.5 mm converges for a few steps and
+/// then cannot.
+fn failing_after_some_steps() -> [&'static str; 7] {
+    [
+        "packing.radius_mm=1.5",
+        "solver.level=full",
+        "solver.max_iterations=14",
+        "solver.initial_step_mm=0.01",
+        "solver.min_step_mm=0.01",
+        "solver.max_step_mm=0.01",
+        "loading.max_cmod_mm=0.3",
+    ]
+}

@@ -145,6 +145,11 @@ impl CohesiveLaw {
         self.stiffness_n_per_m
     }
 
+    /// Shape of the softening branch.
+    pub fn softening(&self) -> Softening {
+        self.softening
+    }
+
     /// Strength S (N).
     pub fn strength_n(&self) -> f64 {
         self.strength_n
@@ -197,6 +202,52 @@ impl CohesiveLaw {
             }
             Softening::Exponential => s * (-x / delta).exp(),
         }
+    }
+
+    /// Slope of the envelope dF/dδ at opening δ ≥ 0 (N/m); at a kink, the slope of the branch
+    /// beyond it (the one a growing opening follows).
+    #[inline]
+    pub fn envelope_slope_n_per_m(&self, opening_m: f64) -> f64 {
+        let (s, d0) = (self.strength_n, self.elastic_limit_m);
+        if opening_m < d0 {
+            return if opening_m < 0.0 {
+                0.0
+            } else {
+                self.stiffness_n_per_m
+            };
+        }
+        if opening_m >= self.failure_opening_m {
+            return 0.0;
+        }
+        let x = opening_m - d0;
+        let delta = self.softening_length_m;
+        match self.softening {
+            Softening::Linear => -s / delta,
+            Softening::Bilinear {
+                kink_opening_ratio: rw,
+                kink_force_ratio: rs,
+            } => {
+                let xk = rw * delta;
+                if x < xk {
+                    -s * (1.0 - rs) / xk
+                } else {
+                    -s * rs / (delta - xk)
+                }
+            }
+            Softening::Exponential => -s * (-x / delta).exp() / delta,
+        }
+    }
+
+    /// Derivative of the secant ratio s(δ) = F(δ)/(kδ) where damage grows at δ (1/m): 0 while
+    /// elastic, (F′δ − F)/(kδ²) on the softening branch.
+    #[inline]
+    pub fn secant_ratio_slope_per_m(&self, opening_m: f64) -> f64 {
+        if opening_m < self.elastic_limit_m || opening_m >= self.failure_opening_m {
+            return 0.0;
+        }
+        let f = self.envelope_n(opening_m);
+        let df = self.envelope_slope_n_per_m(opening_m);
+        (df * opening_m - f) / (self.stiffness_n_per_m * opening_m * opening_m)
     }
 
     /// Area under the envelope from 0 to δ (J), in closed form.

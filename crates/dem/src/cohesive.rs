@@ -111,7 +111,38 @@ impl CohesiveBond {
             normal_stiffness_n_per_m: normal_k,
             shear_stiffness_n_per_m: s * self.ks_n_per_m,
             stored_j,
+            tangent: self.tangent(normal_m, shear_m, opening, state.damage, s),
         };
         (r, next)
+    }
+
+    /// Consistent tangent of an unfailed bond at (δn, δs) with effective opening δe from the
+    /// committed damage, at secant ratio s. Where damage grows (δe past the committed largest
+    /// opening, or at it, and past δ₀), the forces s(δe)·kn·⟨δn⟩₊ and s(δe)·ks·δs vary with s too:
+    /// since ∇δe = v/(kn·δe) with v = (kn·⟨δn⟩₊, ks·δs), the tangent is
+    /// diag(s·kn or kn, s·ks) + s′(δe)/(kn·δe)·v·vᵀ, symmetric. Elsewhere (unloading,
+    /// reloading below the largest opening) the secant is fixed.
+    fn tangent(
+        &self,
+        normal_m: f64,
+        shear_m: f64,
+        opening_m: f64,
+        committed: BondState,
+        s: f64,
+    ) -> [[f64; 2]; 2] {
+        let kn = self.kn();
+        let ks = self.ks_n_per_m;
+        let normal_k = if normal_m >= 0.0 { s * kn } else { kn };
+        let mut t = [[normal_k, 0.0], [0.0, s * ks]];
+        if opening_m >= committed.max_opening_m && opening_m > 0.0 {
+            let c = self.law.secant_ratio_slope_per_m(opening_m) / (kn * opening_m);
+            let v = [kn * normal_m.max(0.0), ks * shear_m];
+            for (a, row) in t.iter_mut().enumerate() {
+                for (b, x) in row.iter_mut().enumerate() {
+                    *x += c * v[a] * v[b];
+                }
+            }
+        }
+        t
     }
 }

@@ -30,6 +30,10 @@ pub struct ContactState {
     pub normal_n: f64,
 }
 
+/// ∂(normal force, shear force)/∂(normal, shear relative displacement) (N/m): row 0 the
+/// normal force, row 1 the shear force.
+pub type Tangent = [[f64; 2]; 2];
+
 /// Forces of an element at a trial displacement, the stiffness to iterate with, and energies.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Response {
@@ -43,6 +47,10 @@ pub struct Response {
     pub shear_stiffness_n_per_m: f64,
     /// Elastic energy stored (J).
     pub stored_j: f64,
+    /// Consistent tangent at this trial from the committed state (N/m), for Newton: the
+    /// derivative of the forces above along the branch the trial is on (one-sided at a kink,
+    /// the branch of the larger displacement). Not symmetric where a contact slips.
+    pub tangent: Tangent,
 }
 
 impl FrictionalContact {
@@ -76,9 +84,12 @@ impl FrictionalContact {
         let limit_n = self.friction * normal_n.abs();
         let trial_n = self.ks_n_per_m * (shear_m - state.slip_m);
         let mut next = ContactState { normal_n, ..state };
+        let mut tangent = [[self.kn_n_per_m, 0.0], [0.0, self.ks_n_per_m]];
         let (shear_n, shear_k) = if trial_n.abs() <= limit_n || self.ks_n_per_m == 0.0 {
             (trial_n, self.ks_n_per_m)
         } else {
+            // Sliding: Fs = −μ·kn·closure·sign(trial), so it follows the normal closure only.
+            tangent[1] = [-self.friction * self.kn_n_per_m * trial_n.signum(), 0.0];
             let s = limit_n.copysign(trial_n);
             let slip = shear_m - s / self.ks_n_per_m;
             // The friction force over the slip by the trapezoidal rule, as the external work
@@ -101,6 +112,7 @@ impl FrictionalContact {
             normal_stiffness_n_per_m: self.kn_n_per_m,
             shear_stiffness_n_per_m: shear_k,
             stored_j,
+            tangent,
         };
         (r, next)
     }

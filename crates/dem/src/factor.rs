@@ -41,21 +41,36 @@ fn singular(detail: impl std::fmt::Debug) -> DemError {
     }
 }
 
+/// Entries (row, col) of an n×n matrix followed by its n diagonal slots (so scaling always
+/// finds a diagonal, and a zero one is structurally there), analysed: the rows, the columns,
+/// the compressed pattern and where each entry's value goes in it.
+pub(crate) type Analysed = (
+    Vec<usize>,
+    Vec<usize>,
+    SymbolicSparseColMat<usize>,
+    faer::sparse::Argsort<usize>,
+);
+
+/// Analyses `entries` of an n×n matrix and its diagonal ([`Analysed`]).
+pub(crate) fn with_diagonal(n: usize, entries: &[(usize, usize)]) -> Result<Analysed, DemError> {
+    let mut rows: Vec<usize> = entries.iter().map(|e| e.0).collect();
+    let mut cols: Vec<usize> = entries.iter().map(|e| e.1).collect();
+    rows.extend(0..n);
+    cols.extend(0..n);
+    let pairs: Vec<Pair<usize, usize>> = rows
+        .iter()
+        .zip(&cols)
+        .map(|(&row, &col)| Pair { row, col })
+        .collect();
+    let (symbolic, argsort) =
+        SymbolicSparseColMat::try_new_from_indices(n, n, &pairs).map_err(singular)?;
+    Ok((rows, cols, symbolic, argsort))
+}
+
 impl Pattern {
     /// Analyses the lower-triangle entries (row ≥ col) of an n×n matrix; repeats are summed.
     pub fn new(n: usize, entries: &[(usize, usize)]) -> Result<Self, DemError> {
-        let mut rows: Vec<usize> = entries.iter().map(|e| e.0).collect();
-        let mut cols: Vec<usize> = entries.iter().map(|e| e.1).collect();
-        // Every diagonal is present, so scaling always finds it.
-        rows.extend(0..n);
-        cols.extend(0..n);
-        let pairs: Vec<Pair<usize, usize>> = rows
-            .iter()
-            .zip(&cols)
-            .map(|(&row, &col)| Pair { row, col })
-            .collect();
-        let (symbolic, argsort) =
-            SymbolicSparseColMat::try_new_from_indices(n, n, &pairs).map_err(singular)?;
+        let (rows, cols, symbolic, argsort) = with_diagonal(n, entries)?;
         let llt = SymbolicLlt::try_new(symbolic.as_ref(), Side::Lower).map_err(singular)?;
         Ok(Self {
             n,
@@ -139,7 +154,8 @@ impl Factor {
     }
 }
 
-fn probe_entry(i: usize) -> f64 {
+/// A fixed ±1 pattern for probe solves.
+pub(crate) fn probe_entry(i: usize) -> f64 {
     let h = (i as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
     if (h >> 63) == 0 { 1.0 } else { -1.0 }
 }

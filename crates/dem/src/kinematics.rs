@@ -117,6 +117,23 @@ impl BondGeometry {
             std::array::from_fn(|b| kn_n_per_m * gn[a] * gn[b] + ks_n_per_m * gs[a] * gs[b])
         })
     }
+
+    /// Stiffness in bond DOF order of a local tangent T = ∂(Fn, Fs)/∂(U_n, U_s) (N/m):
+    /// Σ_ab T_ab·g_a·g_bᵀ with g₀ = ∂U_n/∂q, g₁ = ∂U_s/∂q (row: the force's DOF).
+    pub fn tangent_stiffness(&self, t: &[[f64; 2]; 2]) -> [[f64; 6]; 6] {
+        let g = [self.normal_gradient(), self.shear_gradient()];
+        std::array::from_fn(|p| {
+            std::array::from_fn(|q| {
+                let mut v = 0.0;
+                for (a, row) in t.iter().enumerate() {
+                    for (b, tab) in row.iter().enumerate() {
+                        v += g[a][p] * tab * g[b][q];
+                    }
+                }
+                v
+            })
+        })
+    }
 }
 
 fn dot(a: &BondVector, b: &BondVector) -> f64 {

@@ -18,6 +18,7 @@
 //! - [`constraints`]: fixed, prescribed and tied degrees of freedom;
 //! - [`dofs`]: global DOFs ↔ unknowns of a constrained solve;
 //! - [`factor`]: sparse Cholesky with a reusable symbolic analysis (faer);
+//! - [`lu`]: sparse LU of a general (bordered, indefinite) matrix, likewise;
 //! - [`linear`]: sparse assembly and the direct linear static solve;
 //! - [`quasi_static`]: CMOD-controlled nonlinear equilibrium with energy bookkeeping;
 //! - [`reduced`]: the same problem condensed onto its nonlinear elements: all of them, or
@@ -38,6 +39,7 @@ pub mod explicit;
 pub mod factor;
 pub mod kinematics;
 pub mod linear;
+pub mod lu;
 pub mod model;
 pub mod quasi_static;
 pub mod reduced;

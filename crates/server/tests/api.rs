@@ -416,3 +416,44 @@ async fn realisations_fit_the_mean_of_two_draws_and_report_their_band() {
     }
     service.stop().await;
 }
+
+/// A simulation that fails after converged steps ends `failed` with its error and, as its
+/// result, the run to the last converged step (the dashboard draws that curve).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn regression_a_failed_simulation_job_had_no_curve() {
+    let (service, app) = serve(1).await;
+    let set = [
+        "packing.radius_mm=1.5",
+        "solver.level=full",
+        "solver.max_iterations=14",
+        "solver.initial_step_mm=0.01",
+        "solver.min_step_mm=0.01",
+        "solver.max_step_mm=0.01",
+        "loading.max_cmod_mm=0.3",
+    ];
+    let r = post_json(
+        &app,
+        "/v1/simulations",
+        json!({"scene": "dct_homogeneous", "set": set}),
+    )
+    .await;
+    assert_eq!(r.status, StatusCode::ACCEPTED, "{}", r.text);
+    let done = wait_for(
+        &app,
+        &format!("/v1/simulations/{}", r.body["id"]),
+        state_is("failed"),
+    )
+    .await;
+    let error = done["error"].as_str().expect("an error");
+    assert!(error.contains("did not converge"), "{done}");
+    assert!(error.contains("last converged step"), "{done}");
+    let result = &done["result"];
+    let steps = result["steps"].as_u64().expect("the partial run's steps");
+    assert!(steps >= 2, "{done}");
+    assert_eq!(
+        result["curve"].as_array().map(Vec::len),
+        Some(steps as usize + 1)
+    );
+    assert!(result["error"].as_str().is_some(), "{done}");
+    service.stop().await;
+}

@@ -84,23 +84,6 @@ pub fn scene_field(quantity: &str, material: &str) -> String {
     }
 }
 
-/// Why a simulation failed.
-#[derive(Debug, thiserror::Error, Clone, PartialEq)]
-pub enum SimulateError {
-    /// The scene is invalid.
-    #[error(transparent)]
-    Scene(#[from] SceneError),
-    /// The solver failed (no convergence, singular system).
-    #[error("solver: {0}")]
-    Solver(DemError),
-}
-
-impl From<DemError> for SimulateError {
-    fn from(e: DemError) -> Self {
-        SimulateError::Solver(e)
-    }
-}
-
 /// The field and the reason of a JSON document that failed to deserialise, from
 /// `serde_path_to_error`: the path itself, or for a missing field the path to it (serde
 /// names the missing field only in its message, as `` missing field `name` ``); `whole`

@@ -117,6 +117,8 @@ pub fn run(
         // The servo holds the CMOD: a snap-back is a dynamic jump here, not a traced path.
         snap_backs: Vec::new(),
         followed_steps: 0,
+        residuals_n: Vec::new(),
+        secant_fallbacks_at_m: Vec::new(),
     };
     Ok((run, info))
 }

@@ -32,6 +32,7 @@ pub mod fracture;
 pub mod material;
 pub mod microstructure;
 pub mod model;
+pub mod outcome;
 pub mod packing;
 pub mod peak;
 pub mod post;
@@ -45,6 +46,7 @@ pub mod units;
 pub mod validation;
 pub mod viscoelastic;
 
-pub use error::{SceneError, SimulateError};
+pub use error::SceneError;
+pub use outcome::SimulateError;
 pub use packing::{Arrangement, Lattice, LineSpec, Rect};
 pub use scene::Scene;

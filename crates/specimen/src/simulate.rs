@@ -4,16 +4,16 @@
 use std::time::Instant;
 
 use fracfit_dem::DemError;
-use fracfit_dem::quasi_static::{self, Progress, Record, Settings, StopReason};
+use fracfit_dem::quasi_static::{self, Progress, Record, RunError, Settings, StopReason};
 use fracfit_dem::reduced;
 use fracfit_dem::viscoelastic::bulk::BulkSpec;
 
 use crate::build::Growth;
 pub use crate::build::{build, build_with};
 pub use crate::condensation::CondensationCache;
-pub use crate::error::SimulateError;
 use crate::model::Model;
-use crate::post::crack::{self, CrackEvent};
+pub use crate::outcome::{PartialSimulation, SimulateError, Simulation};
+use crate::post::crack;
 pub use crate::summary::{
     EnergySummary, LazySummary, SnapBackSummary, Summary, ViscoelasticSummary,
 };
@@ -21,19 +21,6 @@ pub use crate::summary::{
 use crate::scene::{Scene, SceneError, SolverLevel, mm};
 /// Progress after each step (re-exported for callers that do not depend on `dem`).
 pub use fracfit_dem::quasi_static::Progress as StepProgress;
-
-/// A finished simulation.
-#[derive(Debug, Clone)]
-pub struct Simulation {
-    /// The summary.
-    pub summary: Summary,
-    /// Every step's record.
-    pub records: Vec<Record>,
-    /// Every bond failure.
-    pub crack_events: Vec<CrackEvent>,
-    /// The model that ran (for pictures).
-    pub model: Model,
-}
 
 /// The lazy level: K0 factored once (cached), elements iterated as they load.
 fn solve_lazy(
@@ -57,6 +44,7 @@ fn solve_lazy(
         max_utilisation_outside: Some(report.max_utilisation_outside),
         explicit: None,
         lazy: Some(report),
+        error: None,
     })
 }
 
@@ -65,10 +53,21 @@ fn solve_full(scene: &Scene, progress: &mut dyn FnMut(&Progress)) -> Result<Solv
     let model = build(scene)?;
     let settings = settings(scene, &model);
     let run = match scene.bulk()?.map(|b| on_bonds(b, &model)) {
-        Some(bulk) => quasi_static::run_viscoelastic(&model.problem(), &settings, &bulk, progress)?,
-        None => quasi_static::run(&model.problem(), &settings, progress)?,
+        Some(bulk) => quasi_static::run_viscoelastic(&model.problem(), &settings, &bulk, progress),
+        None => quasi_static::run(&model.problem(), &settings, progress),
     };
-    Ok(Solved::once(model, run, None))
+    match run {
+        Ok(run) => Ok(Solved::once(model, run, None)),
+        // A run that failed before its first step has nothing to keep.
+        Err(RunError {
+            error,
+            partial: Some(run),
+        }) if run.records.len() > 1 => Ok(Solved {
+            error: Some(error),
+            ..Solved::once(model, *run, None)
+        }),
+        Err(e) => Err(e.into()),
+    }
 }
 
 /// A finished run with what the level reports about itself.
@@ -80,6 +79,8 @@ struct Solved {
     max_utilisation_outside: Option<f64>,
     explicit: Option<crate::explicit::ExplicitInfo>,
     lazy: Option<reduced::LazyReport>,
+    /// The error a run stopped on after converged steps (`run` holds them).
+    error: Option<DemError>,
 }
 
 impl Solved {
@@ -97,6 +98,7 @@ impl Solved {
             max_utilisation_outside: None,
             explicit,
             lazy: None,
+            error: None,
         }
     }
 }
@@ -159,6 +161,7 @@ fn solve_reduced(
                 max_utilisation_outside: None,
                 explicit: None,
                 lazy: None,
+                error: None,
             });
         };
         let worst = monitor.utilisation.iter().copied().fold(0.0, f64::max);
@@ -178,6 +181,7 @@ fn solve_reduced(
                 max_utilisation_outside: Some(worst),
                 explicit: None,
                 lazy: None,
+                error: None,
             });
         }
         // Grow by the bonds over the threshold and every watched bond touching them.
@@ -239,6 +243,7 @@ pub fn settings(scene: &Scene, model: &Model) -> Settings {
         max_force_change: s.max_force_change,
         max_curve_error: s.max_curve_error,
         max_steps: s.max_steps,
+        iteration: s.iteration.into(),
     }
 }
 
@@ -315,6 +320,25 @@ fn max_balance_error(records: &[Record]) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// The full level and its iteration, and where `"auto"` handed steps from Newton to the
+/// secant iteration.
+fn full_solver(scene: &Scene, secant_fallbacks_at_m: &[f64]) -> String {
+    let iteration = match scene.solver.iteration {
+        crate::scene::SolverIteration::Secant => "secant",
+        crate::scene::SolverIteration::Newton => "Newton",
+        crate::scene::SolverIteration::Auto => "Newton, secant where it fails",
+    };
+    let handed = match secant_fallbacks_at_m {
+        [] => String::new(),
+        [first, ..] => format!(
+            "; {} steps by the secant iteration, the first at CMOD {:.4} mm",
+            secant_fallbacks_at_m.len(),
+            1e3 * first
+        ),
+    };
+    format!("quasi-static full, {iteration}{handed}")
+}
+
 /// Runs a scene; `progress` hears after every step.
 pub fn simulate(
     scene: &Scene,
@@ -340,6 +364,7 @@ pub fn simulate_cached(
         max_utilisation_outside,
         explicit,
         lazy,
+        error,
     } = match level {
         SolverLevel::Reduced => match solve_reduced(scene, cache, progress) {
             // "auto" falls back to the full level where the reduced iteration fails (seen
@@ -383,11 +408,11 @@ pub fn simulate_cached(
     let summary = Summary {
         specimen: scene.specimen.name().into(),
         solver: match (level, fallback) {
-            (_, Some(why)) => format!("quasi-static full ({why})"),
+            (_, Some(why)) => format!("{} ({why})", full_solver(scene, &run.secant_fallbacks_at_m)),
             (SolverLevel::Reduced, None) => "quasi-static reduced".into(),
             (SolverLevel::Lazy, None) => "quasi-static lazy".into(),
             (SolverLevel::Explicit, _) => "explicit".into(),
-            _ => "quasi-static full".into(),
+            _ => full_solver(scene, &run.secant_fallbacks_at_m),
         },
         setup_s,
         growth_rounds: rounds,
@@ -442,7 +467,9 @@ pub fn simulate_cached(
             StopReason::StopForce => "force fell below the stop force".into(),
             StopReason::MaxCmod => "reached the maximum CMOD".into(),
             StopReason::MaxSteps => "reached the step limit".into(),
+            StopReason::Error => "stopped on a solver error after its last converged step".into(),
         },
+        error: error.as_ref().map(ToString::to_string),
         test_duration_s: 1e3 * last.cmod_m / scene.loading.cmod_rate_mm_per_s,
         wall_s: start.elapsed().as_secs_f64(),
         curve: machine
@@ -464,10 +491,17 @@ pub fn simulate_cached(
         },
         snap_backs: run.snap_backs.into_iter().map(Into::into).collect(),
     };
-    Ok(Simulation {
+    let simulation = Simulation {
         summary,
         records,
         crack_events,
         model,
-    })
+    };
+    match error {
+        None => Ok(simulation),
+        Some(error) => Err(SimulateError::Incomplete {
+            error,
+            partial: PartialSimulation(Box::new(simulation)),
+        }),
+    }
 }

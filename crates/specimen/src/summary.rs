@@ -46,7 +46,8 @@ pub struct ViscoelasticSummary {
 pub struct Summary {
     /// `"dct"` or `"seb"`.
     pub specimen: String,
-    /// Solver level: `"quasi-static full"` or `"quasi-static reduced"`.
+    /// Solver level and iteration: `"quasi-static full, secant"` (or `", Newton"`, with where
+    /// `"auto"` handed steps to the secant iteration), `"quasi-static reduced"`, `"explicit"`.
     pub solver: String,
     /// One-time setup (condensation) of the reduced level (s); 0 for the full level.
     pub setup_s: f64,
@@ -126,6 +127,10 @@ pub struct Summary {
     pub factorisations: usize,
     /// Why the run stopped.
     pub stop_reason: String,
+    /// The solver error the run stopped on after its last converged step (everything here is
+    /// up to that step); absent when the run finished.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
     /// Lab test time at the scene's CMOD rate (s).
     pub test_duration_s: f64,
     /// Wall time (s).

@@ -166,6 +166,9 @@ impl Store {
         let (state, result, error) = match end {
             JobOutcome::Succeeded(r) => ("succeeded", Some(r.to_string()), None),
             JobOutcome::Failed(e) => ("failed", None, Some(e.to_string())),
+            JobOutcome::Incomplete { error, partial } => {
+                ("failed", Some(partial.to_string()), Some(error.to_string()))
+            }
             JobOutcome::Cancelled(r) => ("cancelled", r.map(|r| r.to_string()), None),
         };
         let now = now_ms();

@@ -280,6 +280,13 @@ pub enum JobOutcome<'a> {
     Succeeded(&'a serde_json::Value),
     /// With an error.
     Failed(&'a str),
+    /// With an error and what the run computed before it (a simulation's converged steps).
+    Incomplete {
+        /// What stopped it.
+        error: &'a str,
+        /// The partial result.
+        partial: &'a serde_json::Value,
+    },
     /// Cancelled, with the best result so far if any.
     Cancelled(Option<&'a serde_json::Value>),
 }

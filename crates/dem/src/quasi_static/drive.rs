@@ -4,7 +4,7 @@
 use super::iteration::StepFailure;
 use super::path_following::{Control, Followed};
 use super::stepper::Stepper;
-use super::{FullLevel, Problem, Progress, Run, Settings};
+use super::{FullLevel, Problem, Progress, Run, RunError, Settings, StopReason};
 use crate::element::{Element, ElementState};
 use crate::error::DemError;
 
@@ -13,9 +13,10 @@ pub fn run(
     problem: &Problem<'_>,
     settings: &Settings,
     progress: &mut dyn FnMut(&Progress),
-) -> Result<Run, DemError> {
+) -> Result<Run, RunError> {
     settings.validate()?;
     let mut level = FullLevel::new(problem)?;
+    level.iteration = settings.iteration;
     drive(&mut level, problem.elements, settings, progress)
 }
 
@@ -26,9 +27,10 @@ pub fn run_viscoelastic(
     settings: &Settings,
     bulk: &crate::viscoelastic::bulk::BulkSpec,
     progress: &mut dyn FnMut(&Progress),
-) -> Result<Run, DemError> {
+) -> Result<Run, RunError> {
     settings.validate()?;
     let mut level = FullLevel::viscoelastic(problem, bulk)?;
+    level.iteration = settings.iteration;
     drive(&mut level, problem.elements, settings, progress)
 }
 
@@ -44,6 +46,11 @@ pub trait Level {
     fn set_stale(&mut self, stale: bool);
     /// Factorisations made so far.
     fn factorisations(&self) -> usize;
+    /// The predicted CMOD (m) of each step Newton could not converge and the secant
+    /// iteration was asked to (the full level under `"auto"`).
+    fn secant_fallbacks_at_m(&self) -> Vec<f64> {
+        Vec::new()
+    }
     /// Hears every accepted step (a level that watches something updates it here).
     fn committed(&mut self, _out: &LevelOutput) {}
     /// Global displacements for state z, if the level can give them.
@@ -125,24 +132,42 @@ pub struct LevelOutput {
     pub load_point_m: f64,
     /// Iterations used.
     pub iterations: usize,
+    /// The largest residual at each iterate (N), where the level reports it.
+    pub residuals_n: Vec<f64>,
 }
 
 /// Drives a level through the CMOD steps: prediction, step control, energy, stopping. Where
 /// CMOD control cannot converge after its step cuts, the steps hold the energy the softening
 /// bonds dissipate (dissipation control, [`path_following`](super::path_following)) until
-/// the CMOD passes the point again.
+/// the CMOD passes the point again. A run that fails keeps what converged
+/// ([`RunError::partial`]).
 pub fn drive(
     level: &mut dyn Level,
     elements: &[Element],
     settings: &Settings,
     progress: &mut dyn FnMut(&Progress),
-) -> Result<Run, DemError> {
+) -> Result<Run, RunError> {
     settings.validate()?;
     let mut s = Stepper::new(level.state_len(), elements, settings);
     s.following_allowed = level.follows_paths();
-    let stop = loop {
+    match steps(&mut s, level, progress) {
+        Ok(stop) => Ok(s.finish(level, stop)),
+        Err(error) => Err(RunError {
+            error,
+            partial: Some(Box::new(s.finish(level, StopReason::Error))),
+        }),
+    }
+}
+
+/// Takes steps until the run stops.
+fn steps(
+    s: &mut Stepper<'_>,
+    level: &mut dyn Level,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<StopReason, DemError> {
+    loop {
         if let Some(stop) = s.limit_reached() {
-            break stop;
+            return Ok(stop);
         }
         let Some((control, step)) = s.control(level) else {
             continue;
@@ -159,10 +184,9 @@ pub fn drive(
             }
         };
         if let Some(stop) = s.try_accept(level, out, step, progress)? {
-            break stop;
+            return Ok(stop);
         }
-    };
-    Ok(s.finish(level, stop))
+    }
 }
 
 #[cfg(test)]

@@ -1,10 +1,13 @@
-//! The full level: the secant iteration on every particle's DOFs.
+//! The full level: the secant iteration or Newton's on every particle's DOFs.
 
-use super::iteration::{FactorCache, GaugeVector, StepFailure, StepInput, solve_step};
+use super::iteration::{FactorCache, GaugeVector, StepFailure, StepInput, StepOutput, solve_step};
+use super::newton::{self, TangentMatrix};
 use super::path_following::Followed;
 use super::system::BulkLoad;
 use super::system::System;
-use super::{Control, Level, LevelInput, LevelOutput, Problem, load_and_gauge, opening_gauge};
+use super::{
+    Control, Iteration, Level, LevelInput, LevelOutput, Problem, load_and_gauge, opening_gauge,
+};
 use crate::error::DemError;
 use crate::viscoelastic::bulk::{Bulk, BulkSpec, SpringScale};
 
@@ -16,6 +19,13 @@ pub struct FullLevel<'a> {
     gauge: GaugeVector,
     cache: FactorCache,
     viscous: Option<Viscous<'a>>,
+    /// How a step is iterated.
+    pub iteration: Iteration,
+    /// Newton's tangent pattern, made at its first step.
+    tangent: Option<TangentMatrix>,
+    /// The predicted CMOD (m) of each step tried by the secant iteration after Newton did
+    /// not converge it (`"auto"`).
+    pub secant_fallbacks_at_m: Vec<f64>,
 }
 
 /// A viscoelastic bulk over the assembly's bonds, stepped in time by the CMOD steps.
@@ -50,6 +60,9 @@ impl<'a> FullLevel<'a> {
             gauge,
             cache: FactorCache::default(),
             viscous: None,
+            iteration: Iteration::Secant,
+            tangent: None,
+            secant_fallbacks_at_m: Vec::new(),
         })
     }
 
@@ -114,28 +127,45 @@ impl Level for FullLevel<'_> {
                 &following
             }
         };
-        let step = StepInput {
+        let step = || StepInput {
             target_m: input.control.target(),
-            x: input.z,
+            x: input.z.clone(),
             load_n: input.load_n,
             committed: input.committed,
             tolerance_n: input.tolerance_n,
             max_iterations: input.max_iterations,
         };
-        let factorisations = self.cache.factorisations;
-        let out = solve_step(
-            &self.system,
-            self.load_unknown,
-            gauge,
-            step,
-            &mut self.cache,
-        );
-        if let (Some(v), Some(b)) = (&mut self.viscous, &self.system.bulk)
-            && self.cache.factorisations > factorisations
-        {
-            v.factored_scale = Some(b.scale.clone());
-        }
-        let out = out?;
+        let newton = match self.iteration {
+            Iteration::Secant => None,
+            Iteration::Newton | Iteration::NewtonThenSecant => {
+                let tangent = self
+                    .tangent
+                    .get_or_insert_with(|| TangentMatrix::new(&self.system, self.load_unknown));
+                Some(newton::solve_step(&self.system, tangent, gauge, step()))
+            }
+        };
+        // "auto" retries a step Newton cannot converge with the secant iteration.
+        let out = match newton {
+            Some(Err(StepFailure::NotConverged { .. }))
+                if self.iteration == Iteration::NewtonThenSecant =>
+            {
+                self.secant_fallbacks_at_m.push(self.gauge.value(&input.z));
+                self.cache.stale = true;
+                None
+            }
+            other => other,
+        };
+        let out = match out {
+            Some(out) => out,
+            None => secant(
+                &self.system,
+                self.load_unknown,
+                gauge,
+                step(),
+                &mut self.cache,
+                &mut self.viscous,
+            ),
+        }?;
         let (bulk_j, viscous_j, work_defect_j) = match (&self.viscous, dt_s) {
             (Some(v), Some(dt_s)) => {
                 let t = v.bulk.trial(&self.system.map().expand(&out.x), dt_s);
@@ -153,6 +183,7 @@ impl Level for FullLevel<'_> {
             work_defect_j,
             states: out.eval.states,
             iterations: out.iterations,
+            residuals_n: out.residuals_n,
         })
     }
 
@@ -172,7 +203,11 @@ impl Level for FullLevel<'_> {
     }
 
     fn factorisations(&self) -> usize {
-        self.cache.factorisations
+        self.cache.factorisations + self.tangent.as_ref().map_or(0, |t| t.factorisations)
+    }
+
+    fn secant_fallbacks_at_m(&self) -> Vec<f64> {
+        self.secant_fallbacks_at_m.clone()
     }
 
     fn displacement(&self, z: &[f64], _load_n: f64) -> Option<Vec<f64>> {
@@ -180,7 +215,10 @@ impl Level for FullLevel<'_> {
     }
 
     fn easy_iterations(&self) -> usize {
-        SECANT_EASY_ITERATIONS
+        match self.iteration {
+            Iteration::Secant => SECANT_EASY_ITERATIONS,
+            Iteration::Newton | Iteration::NewtonThenSecant => NEWTON_EASY_ITERATIONS,
+        }
     }
 
     fn dissipation_j(&self, z: &[f64], followed: &Followed) -> f64 {
@@ -219,3 +257,27 @@ pub(crate) fn time_step_s(
 
 /// [`Level::easy_iterations`] of the full level's secant iteration.
 const SECANT_EASY_ITERATIONS: usize = 20;
+
+/// [`Level::easy_iterations`] under Newton: a quadratically converging step that needs more
+/// than a handful of iterations is a hard one.
+const NEWTON_EASY_ITERATIONS: usize = 6;
+
+/// One step by the secant iteration; a viscoelastic bulk notes the spring scale a new factor
+/// was made at.
+fn secant(
+    system: &System<'_>,
+    load_unknown: usize,
+    gauge: &GaugeVector,
+    step: StepInput<'_>,
+    cache: &mut FactorCache,
+    viscous: &mut Option<Viscous<'_>>,
+) -> Result<StepOutput, StepFailure> {
+    let factorisations = cache.factorisations;
+    let out = solve_step(system, load_unknown, gauge, step, cache);
+    if let (Some(v), Some(b)) = (viscous, &system.bulk)
+        && cache.factorisations > factorisations
+    {
+        v.factored_scale = Some(b.scale.clone());
+    }
+    out
+}

@@ -63,6 +63,8 @@ pub struct StepOutput {
     pub eval: Evaluation,
     /// Iterations used.
     pub iterations: usize,
+    /// Largest residual force at each iterate (N), the last the converged one's.
+    pub residuals_n: Vec<f64>,
 }
 
 /// Why a step did not converge.
@@ -91,6 +93,44 @@ pub const DIVERGENCE_GROWTH: f64 = 1e8;
 pub(crate) fn diverged(residual_n: f64, first_n: f64, load_n: f64, tolerance_n: f64) -> bool {
     let scale = first_n.max(load_n.abs()).max(tolerance_n);
     !residual_n.is_finite() || residual_n > DIVERGENCE_GROWTH * scale
+}
+
+/// What a step's divergence test compares with: its first residual, its starting load and
+/// the tolerance.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Watch {
+    pub first_n: f64,
+    pub start_load_n: f64,
+    pub tolerance_n: f64,
+}
+
+impl Watch {
+    /// The failure of an iterate at load `p` with residual `r` whose largest entry
+    /// `residual_n` diverged (see [`diverged`]), naming the element where it is largest.
+    pub(crate) fn divergence(
+        &self,
+        system: &System<'_>,
+        r: &[f64],
+        residual_n: f64,
+        p: f64,
+    ) -> Option<StepFailure> {
+        let bad = !p.is_finite()
+            || diverged(
+                residual_n,
+                self.first_n,
+                self.start_load_n,
+                self.tolerance_n,
+            );
+        bad.then(|| StepFailure::NotConverged {
+            residual_n,
+            element: argmax_abs(r).and_then(|dof| system.element_at_unknown(dof)),
+        })
+    }
+}
+
+/// True when the control's row holds: the gauge within 10⁻⁹ of its target.
+pub(crate) fn on_target(gap_m: f64, target_m: f64) -> bool {
+    gap_m.abs() <= 1e-9 * target_m.abs().max(1e-9)
 }
 
 /// Index of the largest |v|.
@@ -146,30 +186,34 @@ pub fn solve_step(
     // The divergence tests scale with the step's starting load: an iterate's load diverges
     // with its displacements (case 2 at R = 1.0 mm ended at 7·10³⁶ N, no element named).
     let start_load_n = p;
+    let mut residuals_n = Vec::new();
     for it in 0..=max_iterations {
         let u = system.map().expand(&x);
         let eval = system.evaluate(&u, committed);
         let mut r: Vec<f64> = eval.force.iter().map(|f| -f).collect();
         r[load_unknown] += p;
         residual_n = max_abs(&r);
+        residuals_n.push(residual_n);
         if it == 0 {
             first_n = residual_n;
         }
-        if !p.is_finite() || diverged(residual_n, first_n, start_load_n, tolerance_n) {
-            let element = argmax_abs(&r).and_then(|dof| system.element_at_unknown(dof));
-            return Err(StepFailure::NotConverged {
-                residual_n,
-                element,
-            });
+        let watch = Watch {
+            first_n,
+            start_load_n,
+            tolerance_n,
+        };
+        if let Some(failure) = watch.divergence(system, &r, residual_n, p) {
+            return Err(failure);
         }
         let gap_m = target_m - gauge.value(&x);
         let tolerance_n = super::residual_tolerance_n(tolerance_n, p);
-        if it > 0 && residual_n <= tolerance_n && gap_m.abs() <= 1e-9 * target_m.abs().max(1e-9) {
+        if it > 0 && residual_n <= tolerance_n && on_target(gap_m, target_m) {
             return Ok(StepOutput {
                 x,
                 load_n: p,
                 eval,
                 iterations: it,
+                residuals_n,
             });
         }
         if it == max_iterations {

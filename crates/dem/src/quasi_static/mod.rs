@@ -2,7 +2,8 @@
 //! are listed in ARCHITECTURE.md).
 //!
 //! Stages, one module each: [`system`] (forces and the iteration matrix), [`iteration`] (one
-//! step by a bordered secant iteration), [`FullLevel`] (that iteration on every DOF),
+//! step by a bordered secant iteration), `newton` (one step by Newton's method with the
+//! consistent tangent), [`FullLevel`] (either on every DOF, [`Iteration`]),
 //! [`path_following`] (what a step holds fixed, and the machine's curve of a traced path),
 //! and this driver (adaptive steps, energy, stop) over any [`Level`], whose state between
 //! steps and each stage of a step are `stepper`'s.
@@ -14,6 +15,7 @@
 mod drive;
 mod full;
 pub mod iteration;
+mod newton;
 pub mod path_following;
 mod stepper;
 pub mod system;
@@ -61,6 +63,20 @@ pub struct Problem<'a> {
     pub gauge: &'a [GaugeTerm],
 }
 
+/// How the full level iterates a step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Iteration {
+    /// The secant stiffness with Anderson acceleration: positive definite through
+    /// softening, one factor kept over many iterations, linear convergence.
+    #[default]
+    Secant,
+    /// Newton with the consistent tangent, by sparse LU of the bordered system: quadratic
+    /// convergence where the laws are smooth, one factorisation per iteration.
+    Newton,
+    /// Newton, and the secant iteration for a step Newton does not converge.
+    NewtonThenSecant,
+}
+
 /// Step control and stopping.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Settings {
@@ -85,6 +101,8 @@ pub struct Settings {
     pub max_curve_error: f64,
     /// Safety cap on the number of steps.
     pub max_steps: usize,
+    /// How the full level iterates (the condensed levels have their own iteration).
+    pub iteration: Iteration,
 }
 
 impl Settings {
@@ -162,6 +180,35 @@ pub enum StopReason {
     MaxCmod,
     /// The step cap was reached.
     MaxSteps,
+    /// A step failed ([`RunError`] holds the error); the run is what converged before it.
+    Error,
+}
+
+/// A run that ended on an error, with what it computed up to its last converged step: a
+/// scene that fails deep in its tail still has a curve, crack events and an energy account.
+#[derive(Debug, thiserror::Error)]
+#[error("{error}")]
+pub struct RunError {
+    /// What stopped it.
+    pub error: DemError,
+    /// The steps that converged (`stop` is [`StopReason::Error`]); none where the run failed
+    /// before its first step (an invalid setting, a singular system).
+    pub partial: Option<Box<Run>>,
+}
+
+impl From<DemError> for RunError {
+    fn from(error: DemError) -> Self {
+        Self {
+            error,
+            partial: None,
+        }
+    }
+}
+
+impl From<RunError> for DemError {
+    fn from(e: RunError) -> Self {
+        e.error
+    }
 }
 
 /// A finished run.
@@ -187,6 +234,11 @@ pub struct Run {
     pub snap_backs: Vec<SnapBack>,
     /// Steps taken under path following rather than CMOD control.
     pub followed_steps: usize,
+    /// Each accepted step's largest residual at each iterate (N), `records[k + 1]`'s at k;
+    /// empty lists where the level does not report them.
+    pub residuals_n: Vec<Vec<f64>>,
+    /// Where Newton handed a step to the secant iteration ([`Level::secant_fallbacks_at_m`]).
+    pub secant_fallbacks_at_m: Vec<f64>,
 }
 
 /// A cohesive bond that failed in a step.

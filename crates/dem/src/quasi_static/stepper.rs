@@ -96,6 +96,7 @@ pub(super) struct Stepper<'a> {
     followed_steps: usize,
     /// Whether the level lets a step hold the dissipation ([`Level::follows_paths`]).
     pub(super) following_allowed: bool,
+    residuals_n: Vec<Vec<f64>>,
 }
 
 impl<'a> Stepper<'a> {
@@ -122,6 +123,7 @@ impl<'a> Stepper<'a> {
             cuts: 0,
             followed_steps: 0,
             following_allowed: true,
+            residuals_n: Vec::new(),
         }
     }
 
@@ -253,7 +255,7 @@ impl<'a> Stepper<'a> {
     pub(super) fn try_accept(
         &mut self,
         level: &mut dyn Level,
-        out: LevelOutput,
+        mut out: LevelOutput,
         step: f64,
         progress: &mut dyn FnMut(&Progress),
     ) -> Result<Option<StopReason>, DemError> {
@@ -302,6 +304,7 @@ impl<'a> Stepper<'a> {
         if let Some(dof) = out.z.iter().position(|v| !v.is_finite()) {
             return Err(DemError::NonFinite { dof });
         }
+        self.residuals_n.push(std::mem::take(&mut out.residuals_n));
         self.advance(out, step, easy, cmod_m);
         Ok(self.report(record, progress))
     }
@@ -415,6 +418,8 @@ impl<'a> Stepper<'a> {
             failures: self.failures,
             snap_backs,
             followed_steps: self.followed_steps,
+            residuals_n: self.residuals_n,
+            secant_fallbacks_at_m: level.secant_fallbacks_at_m(),
         }
     }
 }

@@ -20,11 +20,20 @@ pub const STIFFNESS_FLOOR: f64 = 1e-6;
 
 /// Where one local matrix entry (a, b) of an element goes in the pattern's values.
 #[derive(Debug, Clone, Copy)]
-struct Scatter {
-    entry: usize,
-    a: u8,
-    b: u8,
-    factor: f64,
+pub(crate) struct Scatter {
+    pub entry: usize,
+    pub a: u8,
+    pub b: u8,
+    pub factor: f64,
+}
+
+/// Which entries of a local block a pattern keeps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Triangle {
+    /// Row ≥ column (a symmetric matrix for Cholesky).
+    Lower,
+    /// Every entry (a general matrix for LU).
+    Both,
 }
 
 /// Internal forces and what the elements would become at a trial displacement.
@@ -56,7 +65,7 @@ pub struct System<'a> {
     pub(crate) assembly: &'a Assembly,
     pub(crate) elements: &'a [Element],
     pub(crate) map: DofMap,
-    bond_geoms: Vec<BondGeometry>,
+    pub(crate) bond_geoms: Vec<BondGeometry>,
     pattern: Pattern,
     elastic_values: Vec<f64>,
     /// Where each bond's entries end in `elastic_values`.
@@ -66,7 +75,7 @@ pub struct System<'a> {
     pub(crate) bulk: Option<BulkLoad>,
 }
 
-fn local_dofs(i: usize, j: usize) -> [usize; 6] {
+pub(crate) fn local_dofs(i: usize, j: usize) -> [usize; 6] {
     let (a, b) = (DOFS_PER_PARTICLE * i, DOFS_PER_PARTICLE * j);
     [a, a + 1, a + 2, b, b + 1, b + 2]
 }
@@ -75,14 +84,19 @@ fn local_matrix(g: &BondGeometry, kn: f64, ks: f64) -> [[f64; 6]; 6] {
     g.stiffness(kn, ks)
 }
 
-/// Lower-triangle scatter of one 6×6 block into unknown space.
-fn scatter(map: &DofMap, dofs: &[usize; 6], entries: &mut Vec<(usize, usize)>) -> Vec<Scatter> {
+/// Scatter of one 6×6 block (the `triangle` of it) into unknown space.
+pub(crate) fn scatter(
+    map: &DofMap,
+    dofs: &[usize; 6],
+    triangle: Triangle,
+    entries: &mut Vec<(usize, usize)>,
+) -> Vec<Scatter> {
     let slots = map.slots();
     let mut out = Vec::new();
     for a in 0..6 {
         for b in 0..6 {
             if let (Slot::Unknown(ra, fa), Slot::Unknown(rb, fb)) = (slots[dofs[a]], slots[dofs[b]])
-                && ra >= rb
+                && (triangle == Triangle::Both || ra >= rb)
             {
                 out.push(Scatter {
                     entry: entries.len(),
@@ -126,14 +140,19 @@ impl<'a> System<'a> {
         let mut bond_entries_end = Vec::with_capacity(assembly.bonds.len());
         for (bond, g) in assembly.bonds.iter().zip(&bond_geoms) {
             let k = local_matrix(g, bond.springs.kn_n_per_m, bond.springs.ks_n_per_m);
-            for s in scatter(&map, &local_dofs(bond.i, bond.j), &mut entries) {
+            for s in scatter(
+                &map,
+                &local_dofs(bond.i, bond.j),
+                Triangle::Lower,
+                &mut entries,
+            ) {
                 elastic_values.push(s.factor * k[s.a as usize][s.b as usize]);
             }
             bond_entries_end.push(elastic_values.len());
         }
         let element_scatter = elements
             .iter()
-            .map(|e| scatter(&map, &local_dofs(e.i, e.j), &mut entries))
+            .map(|e| scatter(&map, &local_dofs(e.i, e.j), Triangle::Lower, &mut entries))
             .collect();
         let pattern = Pattern::new(map.unknowns(), &entries)?;
         elastic_values.resize(pattern.entry_count(), 0.0);

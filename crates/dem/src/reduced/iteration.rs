@@ -193,6 +193,7 @@ impl ActiveSet {
         let mut first_n = f64::INFINITY;
         let mut rising = 0;
         let mut secant_uses = 0;
+        let mut residuals_n = Vec::new();
         for it in 0..=max_iterations {
             let ev = evaluate(elements, &delta, committed, &c.d0, mode);
             let g: Vec<f64> = (0..n).map(|i| ev.force[i] - c.d0[i] * delta[i]).collect();
@@ -233,6 +234,7 @@ impl ActiveSet {
             let previous_n = residual_n;
             let force = |i: usize| scale[i] * r1[i];
             residual_n = (0..n).map(|i| force(i).abs()).fold(0.0, f64::max);
+            residuals_n.push(residual_n);
             if it == 0 {
                 first_n = residual_n;
             }
@@ -270,6 +272,7 @@ impl ActiveSet {
                     work_defect_j: 0.0,
                     load_point_m,
                     iterations: it,
+                    residuals_n,
                 });
             }
             if it == max_iterations {

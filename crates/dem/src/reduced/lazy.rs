@@ -370,6 +370,7 @@ impl Level for LazyLevel<'_> {
                 work_defect_j: 0.0,
                 load_point_m: out.load_point_m,
                 iterations,
+                residuals_n: out.residuals_n,
             });
         }
     }

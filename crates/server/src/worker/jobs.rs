@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use fracfit_calib::joint::FitModel;
 use fracfit_calib::{Calibrator, Control, MeasuredCurve, Progress, ProgressSink, Stop};
-use fracfit_specimen::simulate::{StepProgress, simulate};
+use fracfit_specimen::simulate::{SimulateError, StepProgress, simulate};
 use fracfit_store::{Job, ProgressEvent, Store};
 use tokio::runtime::Handle;
 
@@ -148,7 +148,18 @@ pub(super) fn simulation(store: &Store, handle: &Handle, job: &Job, hold: &Hold)
             Ok(v) => Outcome::Done(v),
             Err(why) => Outcome::Failed(why),
         },
-        Err(e) => Outcome::Failed(e.to_string()),
+        Err(e) => {
+            let why = e.to_string();
+            match e {
+                SimulateError::Incomplete { partial, .. } => {
+                    match to_json("the partial summary", &partial.0.summary) {
+                        Ok(v) => Outcome::Incomplete(why, v),
+                        Err(not) => Outcome::Failed(format!("{why}; {not}")),
+                    }
+                }
+                _ => Outcome::Failed(why),
+            }
+        }
     }
 }
 

@@ -229,6 +229,9 @@ impl Worker {
             }
             Outcome::Done(r) => self.finish(hold, JobOutcome::Succeeded(r)),
             Outcome::Failed(e) => self.finish(hold, JobOutcome::Failed(e)),
+            Outcome::Incomplete(error, partial) => {
+                self.finish(hold, JobOutcome::Incomplete { error, partial })
+            }
             Outcome::Stopped(r) => self.finish(hold, JobOutcome::Cancelled(r.as_ref())),
         };
         match written {
@@ -269,6 +272,8 @@ fn guarded(body: impl FnOnce() -> Outcome) -> Outcome {
 enum Outcome {
     Done(serde_json::Value),
     Failed(String),
+    /// Failed after converged steps: the error and the run up to the last of them.
+    Incomplete(String, serde_json::Value),
     Stopped(Option<serde_json::Value>),
 }
 
@@ -276,7 +281,7 @@ impl Outcome {
     fn name(&self) -> &'static str {
         match self {
             Self::Done(_) => "succeeded",
-            Self::Failed(_) => "failed",
+            Self::Failed(_) | Self::Incomplete(..) => "failed",
             Self::Stopped(_) => "stopped",
         }
     }

@@ -147,6 +147,30 @@ pub enum SolverLevel {
     Explicit,
 }
 
+/// How the full level iterates a load step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum SolverIteration {
+    /// The secant stiffness with Anderson acceleration.
+    #[default]
+    Secant,
+    /// Newton's method with the consistent tangent (sparse LU of the bordered system).
+    Newton,
+    /// Newton, and the secant iteration for a step that Newton does not converge.
+    Auto,
+}
+
+impl From<SolverIteration> for fracfit_dem::quasi_static::Iteration {
+    fn from(i: SolverIteration) -> Self {
+        use fracfit_dem::quasi_static::Iteration;
+        match i {
+            SolverIteration::Secant => Iteration::Secant,
+            SolverIteration::Newton => Iteration::Newton,
+            SolverIteration::Auto => Iteration::NewtonThenSecant,
+        }
+    }
+}
+
 /// Explicit solver settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -192,6 +216,9 @@ impl Default for ExplicitSpec {
 pub struct SolverSpec {
     /// `"auto"`, `"full"` or `"reduced"`.
     pub level: SolverLevel,
+    /// The full level's iteration: `"secant"`, `"newton"` or `"auto"` (the condensed levels
+    /// have their own).
+    pub iteration: SolverIteration,
     /// First CMOD step (mm).
     pub initial_step_mm: f64,
     /// Largest CMOD step (mm).
@@ -240,6 +267,7 @@ impl Default for SolverSpec {
     fn default() -> Self {
         Self {
             level: SolverLevel::Auto,
+            iteration: SolverIteration::Secant,
             initial_step_mm: 0.002,
             max_step_mm: 0.1,
             min_step_mm: 1e-7,

@@ -12,8 +12,8 @@ use fracfit_dem::{Assembly, Constraints};
 
 use crate::build::bonds::{BondRules, Plan, WorkRule, bond_packing, fracture_inputs, nearest};
 use crate::build::support::gauge_pair;
-use crate::error::SimulateError;
 use crate::model::CrackLine;
+use crate::outcome::SimulateError;
 use crate::packing::{Arrangement, LINE_SPACING, Lattice};
 use crate::scene::{FractureRegion, Scene, SceneError};
 use crate::validation::vertical_section_width;
@@ -150,6 +150,7 @@ pub fn run_strip(
         max_force_change: 0.02,
         max_curve_error: 0.0,
         max_steps: 20_000,
+        iteration: scene.solver.iteration.into(),
     };
     let problem = quasi_static::Problem {
         assembly: &assembly,
@@ -158,7 +159,7 @@ pub fn run_strip(
         load_group: group,
         gauge: &gauge,
     };
-    let run = quasi_static::run(&problem, &settings, &mut |_| {}).map_err(SimulateError::Solver)?;
+    let run = quasi_static::run(&problem, &settings, &mut |_| {})?;
     let peak_n = run.records.iter().map(|r| r.force_n).fold(0.0, f64::max);
     let last = run.records.last().copied().unwrap_or_default();
     Ok(StripResult {
