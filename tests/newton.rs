@@ -133,3 +133,25 @@ fn newton_and_secant_give_the_same_case_2_curve() {
         &["packing.radius_mm=1.5", "loading.max_cmod_mm=0.5"],
     );
 }
+
+#[test]
+fn auto_is_the_secant_run_bit_for_bit_where_the_secant_iteration_never_fails() {
+    let scene = |iteration: &str| {
+        example_scene(
+            "dct_homogeneous.json",
+            &[
+                "packing.radius_mm=1.5",
+                "loading.max_cmod_mm=0.4",
+                "solver.level=full",
+                iteration,
+            ],
+        )
+    };
+    let secant = run(&scene("solver.iteration=secant"));
+    let auto = run(&scene("solver.iteration=auto"));
+    assert_eq!(
+        auto.summary.solver,
+        "quasi-static full, auto: secant throughout"
+    );
+    assert_eq!(secant.records, auto.records);
+}

@@ -118,7 +118,7 @@ pub fn run(
         snap_backs: Vec::new(),
         followed_steps: 0,
         residuals_n: Vec::new(),
-        secant_fallbacks_at_m: Vec::new(),
+        switches: Default::default(),
     };
     Ok((run, info))
 }

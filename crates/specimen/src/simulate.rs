@@ -320,23 +320,23 @@ fn max_balance_error(records: &[Record]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// The full level and its iteration, and where `"auto"` handed steps from Newton to the
-/// secant iteration.
-fn full_solver(scene: &Scene, secant_fallbacks_at_m: &[f64]) -> String {
+/// The full level and its iteration; under `"auto"`, where it turned to Newton and how many
+/// steps Newton then gave back to the secant iteration.
+fn full_solver(scene: &Scene, switches: &quasi_static::Switches) -> String {
     let iteration = match scene.solver.iteration {
-        crate::scene::SolverIteration::Secant => "secant",
-        crate::scene::SolverIteration::Newton => "Newton",
-        crate::scene::SolverIteration::Auto => "Newton, secant where it fails",
+        crate::scene::SolverIteration::Secant => "secant".to_string(),
+        crate::scene::SolverIteration::Newton => "Newton".to_string(),
+        crate::scene::SolverIteration::Auto => match switches.newton_from_m {
+            None => "auto: secant throughout".to_string(),
+            Some(at_m) => format!(
+                "auto: secant, Newton from CMOD {:.4} mm ({} steps retried by the secant \
+                 iteration)",
+                1e3 * at_m,
+                switches.secant_retries_at_m.len()
+            ),
+        },
     };
-    let handed = match secant_fallbacks_at_m {
-        [] => String::new(),
-        [first, ..] => format!(
-            "; {} steps by the secant iteration, the first at CMOD {:.4} mm",
-            secant_fallbacks_at_m.len(),
-            1e3 * first
-        ),
-    };
-    format!("quasi-static full, {iteration}{handed}")
+    format!("quasi-static full, {iteration}")
 }
 
 /// Runs a scene; `progress` hears after every step.
@@ -408,11 +408,11 @@ pub fn simulate_cached(
     let summary = Summary {
         specimen: scene.specimen.name().into(),
         solver: match (level, fallback) {
-            (_, Some(why)) => format!("{} ({why})", full_solver(scene, &run.secant_fallbacks_at_m)),
+            (_, Some(why)) => format!("{} ({why})", full_solver(scene, &run.switches)),
             (SolverLevel::Reduced, None) => "quasi-static reduced".into(),
             (SolverLevel::Lazy, None) => "quasi-static lazy".into(),
             (SolverLevel::Explicit, _) => "explicit".into(),
-            _ => full_solver(scene, &run.secant_fallbacks_at_m),
+            _ => full_solver(scene, &run.switches),
         },
         setup_s,
         growth_rounds: rounds,

@@ -46,10 +46,9 @@ pub trait Level {
     fn set_stale(&mut self, stale: bool);
     /// Factorisations made so far.
     fn factorisations(&self) -> usize;
-    /// The predicted CMOD (m) of each step Newton could not converge and the secant
-    /// iteration was asked to (the full level under `"auto"`).
-    fn secant_fallbacks_at_m(&self) -> Vec<f64> {
-        Vec::new()
+    /// Where the level changed iteration (the full level under `"auto"`).
+    fn switches(&self) -> super::Switches {
+        super::Switches::default()
     }
     /// Hears every accepted step (a level that watches something updates it here).
     fn committed(&mut self, _out: &LevelOutput) {}

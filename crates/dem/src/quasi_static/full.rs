@@ -6,7 +6,8 @@ use super::path_following::Followed;
 use super::system::BulkLoad;
 use super::system::System;
 use super::{
-    Control, Iteration, Level, LevelInput, LevelOutput, Problem, load_and_gauge, opening_gauge,
+    Control, Iteration, Level, LevelInput, LevelOutput, Problem, Switches, load_and_gauge,
+    opening_gauge,
 };
 use crate::error::DemError;
 use crate::viscoelastic::bulk::{Bulk, BulkSpec, SpringScale};
@@ -23,9 +24,20 @@ pub struct FullLevel<'a> {
     pub iteration: Iteration,
     /// Newton's tangent pattern, made at its first step.
     tangent: Option<TangentMatrix>,
-    /// The predicted CMOD (m) of each step tried by the secant iteration after Newton did
-    /// not converge it (`"auto"`).
-    pub secant_fallbacks_at_m: Vec<f64>,
+    /// Where `"auto"` changed iteration.
+    pub switches: Switches,
+}
+
+/// One step by Newton, its tangent pattern made at the first.
+fn newton_step(
+    system: &System<'_>,
+    tangent: &mut Option<TangentMatrix>,
+    load_unknown: usize,
+    gauge: &GaugeVector,
+    input: StepInput<'_>,
+) -> Result<StepOutput, StepFailure> {
+    let tangent = tangent.get_or_insert_with(|| TangentMatrix::new(system, load_unknown));
+    newton::solve_step(system, tangent, gauge, input)
 }
 
 /// A viscoelastic bulk over the assembly's bonds, stepped in time by the CMOD steps.
@@ -62,7 +74,7 @@ impl<'a> FullLevel<'a> {
             viscous: None,
             iteration: Iteration::Secant,
             tangent: None,
-            secant_fallbacks_at_m: Vec::new(),
+            switches: Switches::default(),
         })
     }
 
@@ -107,6 +119,18 @@ impl<'a> FullLevel<'a> {
     }
 }
 
+impl FullLevel<'_> {
+    /// Whether a step starts with Newton: always, never, or under `"auto"` once the secant
+    /// iteration has failed a step.
+    fn newton_first(&self) -> bool {
+        match self.iteration {
+            Iteration::Secant => false,
+            Iteration::Newton => true,
+            Iteration::Auto => self.switches.newton_from_m.is_some(),
+        }
+    }
+}
+
 impl Level for FullLevel<'_> {
     fn state_len(&self) -> usize {
         self.system.map().unknowns()
@@ -135,36 +159,39 @@ impl Level for FullLevel<'_> {
             tolerance_n: input.tolerance_n,
             max_iterations: input.max_iterations,
         };
-        let newton = match self.iteration {
-            Iteration::Secant => None,
-            Iteration::Newton | Iteration::NewtonThenSecant => {
-                let tangent = self
-                    .tangent
-                    .get_or_insert_with(|| TangentMatrix::new(&self.system, self.load_unknown));
-                Some(newton::solve_step(&self.system, tangent, gauge, step()))
+        let newton_first = self.newton_first();
+        // One try by Newton or by the secant iteration (a retry by the secant refactors).
+        let mut attempt = |newton: bool, retry: bool| {
+            if newton {
+                return newton_step(
+                    &self.system,
+                    &mut self.tangent,
+                    self.load_unknown,
+                    gauge,
+                    step(),
+                );
             }
-        };
-        // "auto" retries a step Newton cannot converge with the secant iteration.
-        let out = match newton {
-            Some(Err(StepFailure::NotConverged { .. }))
-                if self.iteration == Iteration::NewtonThenSecant =>
-            {
-                self.secant_fallbacks_at_m.push(self.gauge.value(&input.z));
-                self.cache.stale = true;
-                None
-            }
-            other => other,
-        };
-        let out = match out {
-            Some(out) => out,
-            None => secant(
+            self.cache.stale |= retry;
+            secant(
                 &self.system,
                 self.load_unknown,
                 gauge,
                 step(),
                 &mut self.cache,
                 &mut self.viscous,
-            ),
+            )
+        };
+        let out = match (self.iteration, attempt(newton_first, false)) {
+            (Iteration::Auto, Err(StepFailure::NotConverged { .. })) => {
+                let cmod_m = self.gauge.value(&input.z);
+                if newton_first {
+                    self.switches.secant_retries_at_m.push(cmod_m);
+                } else {
+                    self.switches.newton_from_m = Some(cmod_m);
+                }
+                attempt(!newton_first, newton_first)
+            }
+            (_, first) => first,
         }?;
         let (bulk_j, viscous_j, work_defect_j) = match (&self.viscous, dt_s) {
             (Some(v), Some(dt_s)) => {
@@ -206,8 +233,8 @@ impl Level for FullLevel<'_> {
         self.cache.factorisations + self.tangent.as_ref().map_or(0, |t| t.factorisations)
     }
 
-    fn secant_fallbacks_at_m(&self) -> Vec<f64> {
-        self.secant_fallbacks_at_m.clone()
+    fn switches(&self) -> Switches {
+        self.switches.clone()
     }
 
     fn displacement(&self, z: &[f64], _load_n: f64) -> Option<Vec<f64>> {
@@ -215,9 +242,10 @@ impl Level for FullLevel<'_> {
     }
 
     fn easy_iterations(&self) -> usize {
-        match self.iteration {
-            Iteration::Secant => SECANT_EASY_ITERATIONS,
-            Iteration::Newton | Iteration::NewtonThenSecant => NEWTON_EASY_ITERATIONS,
+        if self.newton_first() {
+            NEWTON_EASY_ITERATIONS
+        } else {
+            SECANT_EASY_ITERATIONS
         }
     }
 

@@ -73,8 +73,21 @@ pub enum Iteration {
     /// Newton with the consistent tangent, by sparse LU of the bordered system: quadratic
     /// convergence where the laws are smooth, one factorisation per iteration.
     Newton,
-    /// Newton, and the secant iteration for a step Newton does not converge.
-    NewtonThenSecant,
+    /// The secant iteration until a step does not converge; that step and every one after
+    /// it by Newton, a step Newton does not converge retried by the secant iteration. Where
+    /// the secant iteration converges throughout, the run is the secant run, bit for bit.
+    Auto,
+}
+
+/// Where `"auto"` ([`Iteration::Auto`]) changed iteration.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Switches {
+    /// The predicted CMOD (m) of the step the secant iteration did not converge, from which
+    /// Newton iterated.
+    pub newton_from_m: Option<f64>,
+    /// The predicted CMOD (m) of each later step Newton did not converge and the secant
+    /// iteration was given.
+    pub secant_retries_at_m: Vec<f64>,
 }
 
 /// Step control and stopping.
@@ -237,8 +250,8 @@ pub struct Run {
     /// Each accepted step's largest residual at each iterate (N), `records[k + 1]`'s at k;
     /// empty lists where the level does not report them.
     pub residuals_n: Vec<Vec<f64>>,
-    /// Where Newton handed a step to the secant iteration ([`Level::secant_fallbacks_at_m`]).
-    pub secant_fallbacks_at_m: Vec<f64>,
+    /// Where `"auto"` changed iteration ([`Level::switches`]).
+    pub switches: Switches,
 }
 
 /// A cohesive bond that failed in a step.

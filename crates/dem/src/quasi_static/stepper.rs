@@ -419,7 +419,7 @@ impl<'a> Stepper<'a> {
             snap_backs,
             followed_steps: self.followed_steps,
             residuals_n: self.residuals_n,
-            secant_fallbacks_at_m: level.secant_fallbacks_at_m(),
+            switches: level.switches(),
         }
     }
 }

@@ -166,7 +166,7 @@ impl From<SolverIteration> for fracfit_dem::quasi_static::Iteration {
         match i {
             SolverIteration::Secant => Iteration::Secant,
             SolverIteration::Newton => Iteration::Newton,
-            SolverIteration::Auto => Iteration::NewtonThenSecant,
+            SolverIteration::Auto => Iteration::Auto,
         }
     }
 }
