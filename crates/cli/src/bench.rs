@@ -209,6 +209,14 @@ fn everywhere_group() -> anyhow::Result<Group> {
                 "quasi-static reduced, everywhere, own steps".to_string(),
                 run_level(1.0, "reduced", Steps::Scene, &set)?,
             ),
+            (
+                "quasi-static full, everywhere, own steps".to_string(),
+                run_level(1.0, "full", Steps::Scene, &set)?,
+            ),
+            (
+                "quasi-static full, everywhere, own steps, Newton".to_string(),
+                run_level(1.0, "full", Steps::Scene, &with_iteration(&set, "newton"))?,
+            ),
         ],
         reference: "quasi-static full, everywhere".to_string(),
         up_to_mm: f64::INFINITY,
@@ -234,10 +242,31 @@ fn heterogeneous_group() -> anyhow::Result<Group> {
                 "quasi-static lazy, case 2, own steps".to_string(),
                 run_scene(CASE2, r, "lazy", Steps::Scene, &[])?,
             ),
+            (
+                "quasi-static full, case 2, own steps, Newton".to_string(),
+                run_scene(
+                    CASE2,
+                    r,
+                    "full",
+                    Steps::Scene,
+                    &with_iteration(&[], "newton"),
+                )?,
+            ),
+            (
+                "quasi-static full, case 2, own steps, auto".to_string(),
+                run_scene(CASE2, r, "full", Steps::Scene, &with_iteration(&[], "auto"))?,
+            ),
         ],
         reference: "quasi-static full, case 2".to_string(),
         up_to_mm: f64::INFINITY,
     })
+}
+
+/// `set` with the full level's iteration set.
+fn with_iteration(set: &[String], iteration: &str) -> Vec<String> {
+    let mut all = set.to_vec();
+    all.push(format!("solver.iteration={iteration}"));
+    all
 }
 
 /// Runs the benchmark.
@@ -372,6 +401,8 @@ fn print_ratios(rows: &[Row], explicit_mm: f64) {
         for level in [
             "quasi-static full, case 2, own steps",
             "quasi-static lazy, case 2, own steps",
+            "quasi-static full, case 2, own steps, Newton",
+            "quasi-static full, case 2, own steps, auto",
         ] {
             if let Some(row) = find(level) {
                 println!(
@@ -381,6 +412,24 @@ fn print_ratios(rows: &[Row], explicit_mm: f64) {
                     fine.solve_s / (row.solve_s + row.setup_s).max(1e-9)
                 );
             }
+        }
+    }
+    // Newton against the secant iteration, both at the scene's own steps, in the same run.
+    for (what, secant) in [
+        ("case 2, R = 0.7 mm", "quasi-static full, case 2, own steps"),
+        (
+            "everywhere, R = 1.0 mm",
+            "quasi-static full, everywhere, own steps",
+        ),
+    ] {
+        let newton = format!("{secant}, Newton");
+        if let (Some(s), Some(n)) = (find(secant), find(&newton)) {
+            println!(
+                "{what}: Newton takes {:.1} s, the secant iteration {:.1} s: {:.2}× the speed",
+                n.solve_s,
+                s.solve_s,
+                s.solve_s / n.solve_s.max(1e-9)
+            );
         }
     }
 }
