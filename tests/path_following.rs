@@ -28,7 +28,7 @@ fn a_brittle_dct_snaps_back_at_the_same_points_on_the_full_and_the_reduced_level
     let (f, r) = (&full.summary, &reduced.summary);
     assert_eq!(
         (f.solver.as_str(), r.solver.as_str()),
-        ("quasi-static full", "quasi-static reduced")
+        ("quasi-static full, secant", "quasi-static reduced")
     );
     println!(
         "full: {} steps, {} followed, {} snap-backs, balance {:.3} %, {:.1} s",

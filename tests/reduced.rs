@@ -22,7 +22,7 @@ fn reduced_matches_full_on_the_ligament_of_dct_and_seb() {
     ] {
         let full = summary(name, "full", &set);
         let reduced = summary(name, "reduced", &set);
-        assert_eq!(full.solver, "quasi-static full");
+        assert_eq!(full.solver, "quasi-static full, secant");
         assert_eq!(reduced.solver, "quasi-static reduced");
         let (rms, worst) = curve_difference_pct(&full.curve, &reduced.curve);
         let peak = (reduced.peak_force_n / full.peak_force_n - 1.0).abs() * 100.0;
