@@ -31,8 +31,15 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
-fn max_abs(v: &[f64]) -> f64 {
+pub(crate) fn max_abs(v: &[f64]) -> f64 {
     v.iter().fold(0.0, |m, x| m.max(x.abs()))
+}
+
+/// Residual r = P·e − f_int at an evaluation.
+pub(crate) fn residual(force: &[f64], load_unknown: usize, p: f64) -> Vec<f64> {
+    let mut r: Vec<f64> = force.iter().map(|f| -f).collect();
+    r[load_unknown] += p;
+    r
 }
 
 /// What one step needs.
@@ -190,8 +197,7 @@ pub fn solve_step(
     for it in 0..=max_iterations {
         let u = system.map().expand(&x);
         let eval = system.evaluate(&u, committed);
-        let mut r: Vec<f64> = eval.force.iter().map(|f| -f).collect();
-        r[load_unknown] += p;
+        let r = residual(&eval.force, load_unknown, p);
         residual_n = max_abs(&r);
         residuals_n.push(residual_n);
         if it == 0 {

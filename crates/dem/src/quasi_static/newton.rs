@@ -19,8 +19,8 @@
 //! the try as not converged (the driver then cuts it) rather than wandering.
 
 use super::iteration::{
-    DIVERGENCE_GROWTH, GaugeVector, StepFailure, StepInput, StepOutput, Watch, argmax_abs,
-    on_target,
+    DIVERGENCE_GROWTH, GaugeVector, StepFailure, StepInput, StepOutput, Watch, argmax_abs, max_abs,
+    on_target, residual,
 };
 use super::system::{STIFFNESS_FLOOR, Scatter, System, Triangle, local_dofs, scatter};
 use crate::error::DemError;
@@ -159,17 +159,6 @@ impl TangentMatrix {
 
 fn l2(v: &[f64]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
-}
-
-fn max_abs(v: &[f64]) -> f64 {
-    v.iter().fold(0.0, |m, x| m.max(x.abs()))
-}
-
-/// Residual r = P·e − f_int at an evaluation.
-fn residual(force: &[f64], load_unknown: usize, p: f64) -> Vec<f64> {
-    let mut r: Vec<f64> = force.iter().map(|f| -f).collect();
-    r[load_unknown] += p;
-    r
 }
 
 /// Solves one step by Newton's method from the predictor in `input`.
