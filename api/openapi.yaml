@@ -26,6 +26,7 @@ paths:
         - { name: force_unit, in: query, schema: { type: string, enum: [N, kN] }, description: Force unit when the header does not state it }
         - { name: specimen, in: query, schema: { type: string, enum: [dct, seb] }, description: "The specimen the curve was measured on, when the file does not state it (a preamble line such as 'Specimen type: DC(T)', a JSON curve's specimen); a calibration refuses a curve whose scene is of another type" }
         - { name: column, in: query, schema: { type: string }, description: "Force column: auto, mean, or a header name" }
+        - { name: filter, in: query, schema: { type: string, enum: [auto, none] }, description: "auto (default): a pre-load hold merged, the ripple of a dense record averaged over ±0.25 % of the CMOD at the peak and the record thinned to at most 2000 points; none: every row as read" }
       requestBody:
         required: true
         content:

@@ -12,6 +12,7 @@ mod explicit;
 mod fuzz_scenes;
 mod heterogeneous;
 mod joint;
+mod lab_records;
 mod lazy;
 mod newton;
 mod objectivity;

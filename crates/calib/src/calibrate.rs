@@ -17,7 +17,7 @@ use crate::objective::{Control, Log, Objective, Stop};
 use crate::params::Space;
 use crate::profile;
 use crate::progress::ProgressObserver;
-pub use crate::progress::{Progress, ProgressSink};
+pub use crate::progress::{Progress, ProgressSink, Stage};
 use crate::replicates::{self, ReplicateFit, ReplicateReport};
 pub use crate::report::{Calibration, Correlation, Fitted, SpecimenFit, StartResult};
 use crate::report::{Figures, rms};
@@ -39,6 +39,8 @@ pub struct Calibrator<'a> {
     pub replicate: Option<usize>,
     /// Configuration.
     pub config: SolverConfig,
+    /// With `--fit auto`: the candidate law this fit is of (progress says so).
+    pub candidate: Option<String>,
 }
 
 impl std::fmt::Debug for dyn Forward + '_ {
@@ -120,6 +122,7 @@ impl Calibrator<'_> {
                 measured: std::slice::from_ref(curve),
                 replicate: Some(k),
                 config: self.config,
+                candidate: self.candidate.clone(),
             };
             let r = own.fit(&control.child(), sink.clone())?;
             let points = targets.curves[k].cmod_mm.len();
@@ -206,6 +209,7 @@ impl Calibrator<'_> {
         let observer = ProgressObserver {
             start: index,
             replicate: self.replicate,
+            candidate: self.candidate.clone(),
             log: c.log.clone(),
             space: self.space.clone(),
             control: c.control.clone(),
@@ -340,7 +344,7 @@ impl Calibrator<'_> {
                 sigma2,
                 jac,
             };
-            id.profile = self.profiles(f.control, f.residuals, &at, &guess);
+            id.profile = self.profiles(f, &at, &guess);
             if id.profile.is_none() {
                 warnings.push(
                     "no profile-likelihood intervals: stopped (cancel or time budget); the \
@@ -423,18 +427,33 @@ impl Calibrator<'_> {
 
     /// Profile-likelihood intervals ([`crate::profile`]), outside the evaluation budget
     /// (cancellation and the time budget still stop them).
+    /// The profiles at the optimum, telling the sink after every run.
     fn profiles(
         &self,
-        control: &Control,
-        residuals: &Targets,
+        f: &StartContext<'_>,
         at: &profile::Optimum<'_>,
         guess: &[Option<f64>],
     ) -> Option<profile::Profile> {
-        let mut own = control.child();
+        let mut own = f.control.child();
         own.max_evaluations = usize::MAX;
         let log = Arc::new(Mutex::new(Log::default()));
-        let objective = Objective::new(self.forward, &self.space, residuals, own, log);
-        profile::profile(&objective, &self.space, at, guess)
+        let objective = Objective::new(self.forward, &self.space, f.residuals, own, log);
+        let best_parameters = self.space.named(at.u);
+        let report = |key: &str, runs: usize| {
+            (f.sink)(&Progress {
+                start: 0,
+                iteration: runs as u64,
+                evaluations: f.control.evaluations(),
+                best_cost: at.cost,
+                best_parameters: best_parameters.clone(),
+                elapsed_s: f.control.started.elapsed().as_secs_f64(),
+                replicate: self.replicate,
+                stage: Stage::Profile,
+                candidate: self.candidate.clone(),
+                profiled: Some(key.to_string()),
+            });
+        };
+        profile::profile(&objective, &self.space, at, guess, &report)
     }
 
     /// Each scene's part of a fit to several scenes; `None` for one scene.
@@ -561,6 +580,7 @@ pub fn calibrate(
         measured,
         replicate: None,
         config,
+        candidate: None,
     }
     .run(&control, sink)
 }

@@ -76,11 +76,15 @@ pub struct Optimum<'a> {
     pub jac: &'a [Vec<f64>],
 }
 
+/// Hears each profile run: the profiled parameter's key and the profiles' runs so far.
+pub type ProfileReport<'a> = &'a dyn Fn(&str, usize);
+
 struct Walker<'a, 'o> {
     objective: &'a Objective<'o>,
     space: &'a Space,
     at: &'a Optimum<'a>,
     runs: usize,
+    report: ProfileReport<'a>,
 }
 
 /// Where a profile walk stopped short.
@@ -137,6 +141,7 @@ impl Walker<'_, '_> {
                 .objective
                 .residual_vector(&u)
                 .map_err(|_| Short::Stopped)?;
+            (self.report)(&spec.key(), self.runs);
             let cost: f64 = r.iter().map(|x| x * x).sum();
             if cost < best.0 {
                 best = (cost, u.clone());
@@ -197,6 +202,7 @@ pub fn profile(
     space: &Space,
     at: &Optimum<'_>,
     guess: &[Option<f64>],
+    report: ProfileReport<'_>,
 ) -> Option<Profile> {
     let values = space.values(at.u);
     let mut walker = Walker {
@@ -204,6 +210,7 @@ pub fn profile(
         space,
         at,
         runs: 0,
+        report,
     };
     let mut out = Profile::default();
     for (k, spec) in space.specs.iter().enumerate() {

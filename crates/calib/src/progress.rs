@@ -29,6 +29,26 @@ pub struct Progress {
     /// With replicates: the replicate whose own fit this is (0-based); none for the joint fit.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub replicate: Option<usize>,
+    /// What the runs are for: the fit's iterations, or the profiles after it.
+    #[serde(default)]
+    pub stage: Stage,
+    /// With `--fit auto`: the candidate softening law this progress is of.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub candidate: Option<String>,
+    /// During the profiles: the parameter being profiled (its key).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub profiled: Option<String>,
+}
+
+/// The stage of a calibration a progress report is from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Stage {
+    /// The optimiser's iterations (`iteration` counts them).
+    #[default]
+    Fit,
+    /// The profile-likelihood runs after the fit (`iteration` counts their runs).
+    Profile,
 }
 
 /// Where progress goes (the CLI prints it, the service stores it).
@@ -38,6 +58,7 @@ pub type ProgressSink = Arc<dyn Fn(&Progress) + Send + Sync>;
 pub(crate) struct ProgressObserver {
     pub start: usize,
     pub replicate: Option<usize>,
+    pub candidate: Option<String>,
     pub log: Arc<Mutex<Log>>,
     pub space: Space,
     pub control: Control,
@@ -60,6 +81,9 @@ impl<I: State> Observe<I> for ProgressObserver {
             best_parameters,
             elapsed_s: self.control.started.elapsed().as_secs_f64(),
             replicate: self.replicate,
+            stage: Stage::Fit,
+            candidate: self.candidate.clone(),
+            profiled: None,
         });
         Ok(())
     }

@@ -1,7 +1,9 @@
 //! The measured-curve reader, table-driven: lab formats that must load, and malformed files
 //! that must fail naming the line and column.
 
-use fracfit_calib::curve::{ColumnChoice, CurveError, ForceUnit, MeasuredCurve, ReadOptions};
+use fracfit_calib::curve::{
+    ColumnChoice, CurveError, Filter, ForceUnit, MeasuredCurve, ReadOptions,
+};
 
 /// A typical force–CMOD shape: F = peak·(c/cp)·e^(1 − c/cp), `n` points to 10·cp.
 fn shape(n: usize, peak: f64, cp: f64) -> Vec<(f64, f64)> {
@@ -83,7 +85,7 @@ fn gregoire_max(f: impl Fn(&(f64, f64, f64)) -> f64) -> f64 {
 }
 
 fn cases() -> Vec<Case> {
-    let plain = file("", "CMOD (mm),Force (kN)", 60, comma);
+    let plain = file("", "CMOD (mm),Force (kN)", 250, comma);
     let default = ReadOptions::default;
     let mut out = vec![
         Case {
@@ -91,7 +93,7 @@ fn cases() -> Vec<Case> {
             text: file(
                 "Specimen: 12-3A\nSpecimen type: SE(B)\n",
                 "CMOD (mm),Force (kN)",
-                60,
+                250,
                 comma,
             ),
             options: default(),
@@ -122,7 +124,7 @@ fn cases() -> Vec<Case> {
             text: file(
                 "Machine: MTS 810\nOperator; J. Doe\nDate: 2026-12-13\n",
                 "Time (s);CMOD (mm);Load [N]",
-                60,
+                250,
                 |c, f| format!("{:.2};{c:.5};{:.2}", c / 0.017, f * 1e3).replace('.', ","),
             ),
             options: default(),
@@ -132,7 +134,7 @@ fn cases() -> Vec<Case> {
         },
         Case {
             name: "tab separated, force recorded negative",
-            text: file("", "CMOD (mm)\tForce (kN)", 60, |c, f| {
+            text: file("", "CMOD (mm)\tForce (kN)", 250, |c, f| {
                 format!("{c}\t{}", -f)
             }),
             options: default(),
@@ -142,7 +144,7 @@ fn cases() -> Vec<Case> {
         },
         Case {
             name: "CMOD in µm",
-            text: file("", "CMOD (µm),Force (kN)", 60, |c, f| {
+            text: file("", "CMOD (µm),Force (kN)", 250, |c, f| {
                 format!("{},{f}", c * 1e3)
             }),
             options: default(),
@@ -150,7 +152,7 @@ fn cases() -> Vec<Case> {
         },
         Case {
             name: "no force unit, stated by the caller",
-            text: file("", "cmod,force", 60, |c, f| format!("{c},{f}")),
+            text: file("", "cmod,force", 250, |c, f| format!("{c},{f}")),
             options: ReadOptions {
                 force_unit: Some(ForceUnit::Kilonewton),
                 ..default()
@@ -215,7 +217,7 @@ fn cases() -> Vec<Case> {
             text: file(
                 "",
                 "Time (s),Load line displacement (mm),CMOD (mm),Load (kN)",
-                60,
+                250,
                 |c, f| format!("{:.3},{:.5},{c:.5},{f:.5}", 10.0 * c, 0.8 * c),
             ),
             options: default(),
@@ -225,7 +227,7 @@ fn cases() -> Vec<Case> {
         },
         Case {
             name: "quoted fields, semicolons and a decimal comma",
-            text: file("", "\"CMOD (mm)\";\"Force (kN)\"", 60, |c, f| {
+            text: file("", "\"CMOD (mm)\";\"Force (kN)\"", 250, |c, f| {
                 format!("\"{c:.5}\";\"{f:.5}\"").replace('.', ",")
             }),
             options: default(),
@@ -251,7 +253,7 @@ fn cases() -> Vec<Case> {
 }
 
 fn json(field: &str, scale: f64) -> String {
-    let (c, f): (Vec<f64>, Vec<f64>) = shape(60, 3.5, 0.2)
+    let (c, f): (Vec<f64>, Vec<f64>) = shape(250, 3.5, 0.2)
         .into_iter()
         .map(|(c, f)| (c, f * scale))
         .unzip();
@@ -291,37 +293,37 @@ fn malformed(plain: &str) -> Vec<Case> {
         },
         Case {
             name: "no peak: force still rising",
-            text: file("", "CMOD (mm),Force (kN)", 60, |c, _| comma(c, 1.0 + c)),
+            text: file("", "CMOD (mm),Force (kN)", 250, |c, _| comma(c, 1.0 + c)),
             options: default(),
-            expect: Expect::Fails(Some(61), Some("Force (kN)"), "no peak"),
+            expect: Expect::Fails(Some(251), Some("Force (kN)"), "no peak"),
         },
         Case {
             name: "CMOD decreasing overall",
-            text: file("", "CMOD (mm),Force (kN)", 60, |c, f| comma(2.0 - c, f)),
+            text: file("", "CMOD (mm),Force (kN)", 250, |c, f| comma(2.0 - c, f)),
             options: default(),
-            expect: Expect::Fails(Some(61), Some("CMOD (mm)"), "does not increase"),
+            expect: Expect::Fails(Some(251), Some("CMOD (mm)"), "does not increase"),
         },
         Case {
             name: "every force zero",
-            text: file("", "CMOD (mm),Force (kN)", 60, |c, _| comma(c, 0.0)),
+            text: file("", "CMOD (mm),Force (kN)", 250, |c, _| comma(c, 0.0)),
             options: default(),
             expect: Expect::Fails(None, Some("Force (kN)"), "every force is zero"),
         },
         Case {
             name: "no header naming CMOD and force",
-            text: file("", "x,y", 60, comma),
+            text: file("", "x,y", 250, comma),
             options: default(),
             expect: Expect::Fails(None, None, "no header line"),
         },
         Case {
             name: "unknown force unit",
-            text: file("", "CMOD (mm),Force (tonnes)", 60, comma),
+            text: file("", "CMOD (mm),Force (tonnes)", 250, comma),
             options: default(),
             expect: Expect::Fails(Some(1), Some("Force (tonnes)"), "unknown force unit"),
         },
         Case {
             name: "several force columns and no choice",
-            text: file("", "CMOD (mm),Force A (kN),Force B (kN)", 60, |c, f| {
+            text: file("", "CMOD (mm),Force A (kN),Force B (kN)", 250, |c, f| {
                 format!("{c},{f},{f}")
             }),
             options: default(),
@@ -392,11 +394,13 @@ fn lab_formats_load_and_malformed_files_name_line_and_column() {
 #[test]
 fn gregoire_mean_is_the_mean_of_the_envelope_columns() {
     let text = gregoire();
+    // Unfiltered: every kept point is then a CMOD of the file.
     let read = |column: ColumnChoice| {
         MeasuredCurve::read(
             &text,
             &ReadOptions {
                 column,
+                filter: Filter::None,
                 ..ReadOptions::default()
             },
         )

@@ -8,6 +8,8 @@ use std::sync::Arc;
 
 use anyhow::Context;
 use clap::Args;
+use fracfit_calib::calibrate::Stage;
+use fracfit_calib::curve::Filter;
 use fracfit_calib::defaults;
 use fracfit_calib::joint::{FitModel, specimen_mismatch};
 use fracfit_calib::replicates::ReplicateReport;
@@ -71,6 +73,10 @@ pub struct CalibrateArgs {
     /// Force unit when the header does not state it: `N` or `kN`.
     #[arg(long)]
     pub force_unit: Option<String>,
+    /// `auto`: a pre-load hold merged, a dense record's ripple averaged and the record
+    /// thinned to at most 2000 points; `none`: every row as read.
+    #[arg(long, default_value = "auto")]
+    pub filter: String,
     /// Compared curve points.
     #[arg(long, default_value_t = defaults::POINTS)]
     pub points: usize,
@@ -117,6 +123,8 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
     let options = ReadOptions {
         force_unit,
         column: ColumnChoice::parse(&args.column),
+        filter: Filter::parse(&args.filter)
+            .ok_or_else(|| anyhow::anyhow!("--filter: '{}' is not auto or none", args.filter))?,
     };
     let measured = args
         .data
@@ -216,6 +224,19 @@ fn progress_line(p: &Progress) -> String {
     let fit = p
         .replicate
         .map_or_else(|| "joint".to_string(), |k| format!("curve {}", k + 1));
+    let fit = match &p.candidate {
+        Some(c) => format!("[{c}] {fit}"),
+        None => fit,
+    };
+    if p.stage == Stage::Profile {
+        return format!(
+            "calibrate: {fit} profile of {}: {} profile runs  ({} fit runs)  {:.1} s",
+            p.profiled.as_deref().unwrap_or("?"),
+            p.iteration,
+            p.evaluations,
+            p.elapsed_s
+        );
+    }
     format!(
         "calibrate: {fit} start {} iteration {:3}  runs {:3}  best Σr² {:.3e}  {}  {:.1} s",
         p.start + 1,

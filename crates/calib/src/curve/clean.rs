@@ -1,7 +1,12 @@
 //! Cleaning a read curve: sign, order, duplicates and seating load, then the checks that
 //! need the whole curve.
 
+use super::reduce::{Filter, filter, merge_hold};
 use super::{CurveError, CurveSource, MIN_POINTS, MeasuredCurve, Rows};
+
+/// A toe is compensated when the loading line meets zero force further out than this
+/// fraction of the CMOD at the peak (–); below it, the line's intercept is noise.
+pub const TOE_MIN_INTERCEPT: f64 = 0.02;
 
 /// Sign, order, duplicates, seating load; then the checks that need a whole curve.
 pub(super) fn clean(mut rows: Rows, mut source: CurveSource) -> Result<MeasuredCurve, CurveError> {
@@ -48,6 +53,11 @@ pub(super) fn clean(mut rows: Rows, mut source: CurveSource) -> Result<MeasuredC
             ),
         ));
     }
+    merge_hold(&mut rows, &mut source);
+    if let Some(t) = &rows.temperature {
+        source.temperature_c = Some(t.iter().sum::<f64>() / t.len() as f64);
+    }
+    let n = rows.cmod.len();
     let mut order: Vec<usize> = (0..n).collect();
     order.sort_by(|&a, &b| rows.cmod[a].total_cmp(&rows.cmod[b]));
     source.reordered = order.windows(2).any(|w| w[1] < w[0]);
@@ -67,12 +77,27 @@ pub(super) fn clean(mut rows: Rows, mut source: CurveSource) -> Result<MeasuredC
         lines.push(rows.lines[order[k]]);
         k = j;
     }
+    if rows.filter == Filter::Auto {
+        filter(&mut cmod, &mut force, &mut lines, &mut source);
+    } else {
+        source.filter_rows = 1;
+    }
     let peak_at = force
         .iter()
         .enumerate()
         .max_by(|a, b| a.1.total_cmp(b.1))
         .map_or(0, |(i, _)| i);
     let peak = force[peak_at];
+    if peak_at < MIN_POINTS {
+        return Err(CurveError::new(
+            lines.get(peak_at).copied(),
+            column.as_deref(),
+            format!(
+                "only {peak_at} points before the peak; at least {MIN_POINTS} are needed to \
+                 see the loading branch (a record sampled faster, or a slower ramp)"
+            ),
+        ));
+    }
     if peak_at + 1 >= force.len() || force[force.len() - 1] > 0.95 * peak {
         return Err(CurveError::new(
             lines.last().copied(),
@@ -83,7 +108,7 @@ pub(super) fn clean(mut rows: Rows, mut source: CurveSource) -> Result<MeasuredC
             ),
         ));
     }
-    remove_seating(&mut cmod, &mut force, peak_at, &mut source);
+    align_loading_line(&mut cmod, &mut force, peak_at, &mut source);
     Ok(MeasuredCurve {
         cmod_mm: cmod,
         force_n: force,
@@ -91,42 +116,103 @@ pub(super) fn clean(mut rows: Rows, mut source: CurveSource) -> Result<MeasuredC
     })
 }
 
-/// Seating load: the specimen carried force before the gauge was zeroed. The initial
-/// loading line (10–50% of peak) is extended to zero force, and CMOD shifted so it passes
-/// through the origin; the forces stay as measured.
-fn remove_seating(cmod: &mut Vec<f64>, force: &mut Vec<f64>, peak_at: usize, s: &mut CurveSource) {
+/// Width of a loading-line window, as a fraction of the peak force (–).
+pub const LINE_WINDOW: f64 = 0.1;
+
+/// The loading line: of the least-squares lines through the points before the peak in
+/// force windows [a, a + [`LINE_WINDOW`]·peak] (a from `from` to half the peak, in steps of
+/// 2 % of it), the steepest: the elastic slope, above a toe and below the pre-peak softening
+/// (on the seed's DC(T) the secant stiffness falls from 16 % of the peak on). Its slope
+/// (N/mm), the CMOD where it meets zero force, and its first point.
+pub fn loading_line(cmod: &[f64], force: &[f64], from: f64) -> Option<(f64, f64, usize)> {
+    let peak_at = force
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1))
+        .map_or(0, |(i, _)| i);
+    let peak = force[peak_at];
+    let mut best: Option<(f64, f64, usize)> = None;
+    let mut a = from;
+    while a <= 0.5 * peak {
+        let b = a + LINE_WINDOW * peak;
+        let pick: Vec<usize> = (0..=peak_at)
+            .filter(|&i| force[i] >= a && force[i] <= b)
+            .collect();
+        if let Some(line) = fit_line(cmod, force, &pick)
+            && best.is_none_or(|(slope, _, _)| line.0 > slope)
+        {
+            best = Some(line);
+        }
+        a += 0.02 * peak;
+    }
+    best
+}
+
+/// The least-squares line through the points `pick` (at least 3): slope, zero-force CMOD,
+/// first point; `None` unless the slope is positive.
+fn fit_line(cmod: &[f64], force: &[f64], pick: &[usize]) -> Option<(f64, f64, usize)> {
+    if pick.len() < 3 {
+        return None;
+    }
+    let m = pick.len() as f64;
+    let (sx, sy) = pick
+        .iter()
+        .fold((0.0, 0.0), |(a, b), &i| (a + cmod[i], b + force[i]));
+    let (mx, my) = (sx / m, sy / m);
+    let (mut sxy, mut sxx) = (0.0, 0.0);
+    for &i in pick {
+        sxy += (cmod[i] - mx) * (force[i] - my);
+        sxx += (cmod[i] - mx) * (cmod[i] - mx);
+    }
+    let slope = sxy / sxx;
+    (slope.is_finite() && slope > 0.0).then(|| (slope, mx - my / slope, pick[0]))
+}
+
+/// The start of the curve, by the loading line ([`loading_line`], from the first force):
+/// - **Seating toe**: points before the line's first lie left of its extension to zero
+///   force, by more than [`TOE_MIN_INTERCEPT`] of the CMOD at the peak (the curve starts
+///   soft and stiffens while the fixtures seat, so the line meets zero force at a positive
+///   CMOD). They are dropped,
+///   CMOD is shifted so the line passes through the origin, and the curve starts there
+///   (the toe compensation of ASTM D638 and E399).
+/// - **Seating load** (no toe, the first force above 1 % of the peak: the specimen carried
+///   force before the gauge was zeroed): CMOD is shifted so the line passes through the
+///   origin; the forces stay as measured.
+fn align_loading_line(
+    cmod: &mut Vec<f64>,
+    force: &mut Vec<f64>,
+    peak_at: usize,
+    s: &mut CurveSource,
+) {
     let peak = force[peak_at];
     let first = force[0];
-    if first <= 0.01 * peak {
+    let seated = first > 0.01 * peak;
+    let Some((slope, zero, from)) = loading_line(cmod, force, first) else {
         return;
-    }
-    let pick: Vec<usize> = (0..=peak_at)
-        .filter(|&i| force[i] >= first.max(0.1 * peak) && force[i] <= 0.5 * peak)
-        .collect();
-    let shift = if pick.len() >= 2 {
-        let (sx, sy) = pick
-            .iter()
-            .fold((0.0, 0.0), |(a, b), &i| (a + cmod[i], b + force[i]));
-        let (mx, my) = (sx / pick.len() as f64, sy / pick.len() as f64);
-        let (mut sxy, mut sxx) = (0.0, 0.0);
-        for &i in &pick {
-            sxy += (cmod[i] - mx) * (force[i] - my);
-            sxx += (cmod[i] - mx) * (cmod[i] - mx);
-        }
-        let slope = sxy / sxx;
-        if slope.is_finite() && slope > 0.0 {
-            // CMOD where the loading line crosses zero force.
-            mx - my / slope
-        } else {
-            cmod[0]
-        }
-    } else {
-        cmod[0]
     };
-    let shift = shift.min(cmod[0]);
-    s.seating_force_n = first;
+    let toe_gap = TOE_MIN_INTERCEPT * (cmod[peak_at] - cmod[0]);
+    let toe = (0..from).any(|i| zero + force[i] / slope - cmod[i] > toe_gap);
+    let shift = if toe {
+        cmod.drain(..from);
+        force.drain(..from);
+        s.toe_points_removed = from;
+        zero
+    } else if seated {
+        zero.min(cmod[0])
+    } else {
+        return;
+    };
+    if seated {
+        s.seating_force_n = first;
+    }
     s.cmod_shift_mm = -shift;
     cmod.iter_mut().for_each(|c| *c -= shift);
+    let behind = cmod.iter().take_while(|&&c| c <= 0.0).count();
+    if behind > 0 && toe {
+        cmod.drain(..behind);
+        force.drain(..behind);
+        s.toe_points_removed += behind;
+    }
     if cmod[0] > 0.0 {
         cmod.insert(0, 0.0);
         force.insert(0, 0.0);

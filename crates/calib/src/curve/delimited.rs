@@ -7,7 +7,9 @@ use csv::{ReaderBuilder, StringRecord};
 use super::SpecimenKind;
 
 use super::clean::clean;
-use super::{ColumnChoice, CurveError, CurveSource, MeasuredCurve, ReadOptions, Rows};
+use super::{
+    ColumnChoice, CurveError, CurveSource, MeasuredCurve, PREAMBLE_KEPT, ReadOptions, Rows,
+};
 
 /// One column of the header: its name and unit.
 struct Column {
@@ -34,6 +36,27 @@ fn parse_header(fields: &[String]) -> Vec<Column> {
 fn is_cmod(name: &str) -> bool {
     let n = name.to_ascii_lowercase();
     n.contains("cmod") || n.contains("crack mouth") || n.contains("opening")
+}
+
+/// A time column: `Time (s)`, `Elapsed time`, not a force or CMOD.
+fn is_time(name: &str) -> bool {
+    let n = name.to_ascii_lowercase();
+    n.contains("time") && !is_force(name) && !is_cmod(name)
+}
+
+/// A temperature column: `Temperature (°C)`, `Temp`.
+fn is_temperature(name: &str) -> bool {
+    let n = name.to_ascii_lowercase();
+    n.contains("temp") && !is_force(name) && !is_cmod(name) && !n.contains("time")
+}
+
+/// A time column's scale to seconds.
+fn time_scale(unit: Option<&str>) -> f64 {
+    match unit.map(|u| u.to_ascii_lowercase()).as_deref() {
+        Some("ms") => 1e-3,
+        Some("min") => 60.0,
+        _ => 1.0,
+    }
 }
 
 /// A force column says "force" or "load" and is not a displacement: "Load line
@@ -277,16 +300,36 @@ pub(super) fn read_csv(text: &str, options: &ReadOptions) -> Result<MeasuredCurv
             .iter()
             .take(50)
             .any(|(_, r)| r.iter().any(|f| f.contains(',')));
+    let time_col = columns.iter().position(|c| is_time(&c.name));
+    let temperature_col = columns.iter().position(|c| is_temperature(&c.name));
     let mut rows = Rows {
         lines: Vec::with_capacity(data.len()),
         cmod: Vec::with_capacity(data.len()),
         force: Vec::with_capacity(data.len()),
+        time: time_col.map(|_| Vec::with_capacity(data.len())),
+        temperature: temperature_col.map(|_| Vec::with_capacity(data.len())),
+        filter: options.filter,
     };
+    let to_s = time_col.map_or(1.0, |i| time_scale(columns[i].unit.as_deref()));
     for (line, record) in &data {
         let c = cell(record, *line, &columns[cmod_col], cmod_col, decimal_comma)? * cmod_to_mm;
         let mut sum = 0.0;
         for &i in &force_cols {
             sum += cell(record, *line, &columns[i], i, decimal_comma)?;
+        }
+        if let (Some(i), Some(time)) = (time_col, rows.time.as_mut()) {
+            let t = cell(record, *line, &columns[i], i, decimal_comma)? * to_s;
+            if let Some(&before) = time.last().filter(|&&b| t < b) {
+                return Err(CurveError::new(
+                    Some(*line),
+                    Some(&columns[i].name),
+                    format!("time goes back, from {before} s to {t} s: rows must be in time order"),
+                ));
+            }
+            time.push(t);
+        }
+        if let (Some(i), Some(temp)) = (temperature_col, rows.temperature.as_mut()) {
+            temp.push(cell(record, *line, &columns[i], i, decimal_comma)?);
         }
         rows.lines.push(*line);
         rows.cmod.push(c);
@@ -309,6 +352,13 @@ pub(super) fn read_csv(text: &str, options: &ReadOptions) -> Result<MeasuredCurv
         specimen: lines[..header_at]
             .iter()
             .find_map(|l| SpecimenKind::of_preamble(l)),
+        time_column: time_col.map(|i| columns[i].name.clone()),
+        temperature_column: temperature_col.map(|i| columns[i].name.clone()),
+        preamble: lines[..header_at]
+            .iter()
+            .take(PREAMBLE_KEPT)
+            .map(|l| l.trim_end().to_string())
+            .collect(),
         ..CurveSource::default()
     };
     let scale = match (header_unit, options.force_unit) {

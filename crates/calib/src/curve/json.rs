@@ -3,7 +3,7 @@
 use serde::Deserialize;
 
 use super::clean::clean;
-use super::{CurveError, CurveSource, MeasuredCurve, Rows, SpecimenKind};
+use super::{CurveError, CurveSource, Filter, MeasuredCurve, Rows, SpecimenKind};
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -17,7 +17,7 @@ struct JsonCurve {
     specimen: Option<String>,
 }
 
-pub(super) fn read_json(text: &str) -> Result<MeasuredCurve, CurveError> {
+pub(super) fn read_json(text: &str, filter: Filter) -> Result<MeasuredCurve, CurveError> {
     let json: JsonCurve = serde_json::from_str(text)
         .map_err(|e| CurveError::new(Some(e.line()), None, format!("not a curve object: {e}")))?;
     let specimen = match json.specimen.as_deref() {
@@ -62,9 +62,8 @@ pub(super) fn read_json(text: &str) -> Result<MeasuredCurve, CurveError> {
         })
     };
     let mut rows = Rows {
-        lines: Vec::new(),
-        cmod: Vec::new(),
-        force: Vec::new(),
+        filter,
+        ..Rows::default()
     };
     for (i, (c, f)) in json.cmod_mm.iter().zip(&force).enumerate() {
         rows.lines.push(i + 1);

@@ -7,15 +7,22 @@
 mod clean;
 mod delimited;
 mod json;
+mod reduce;
 mod specimen;
+mod standard;
 
+pub use reduce::{Filter, MAX_KEPT_POINTS};
 pub use specimen::SpecimenKind;
+pub use standard::{D7313_END_FORCE_N, D7313Figures, d7313};
 
 use fracfit_specimen::simulate::area;
 use serde::{Deserialize, Serialize};
 
-/// Fewest points a curve may have.
+/// Fewest points a curve may have, and fewest before its peak.
 pub const MIN_POINTS: usize = 20;
+
+/// Preamble lines kept with a curve.
+pub const PREAMBLE_KEPT: usize = 40;
 
 /// Why a curve was refused: where (line and column, 1-based, when known) and what.
 #[derive(Debug, Clone, PartialEq, thiserror::Error, Serialize)]
@@ -107,6 +114,9 @@ pub struct ReadOptions {
     pub force_unit: Option<ForceUnit>,
     /// Which force column.
     pub column: ColumnChoice,
+    /// The ripple filter and thinning of dense records ([`Filter`]).
+    #[serde(default)]
+    pub filter: Filter,
 }
 
 /// What was found in the file and done to it.
@@ -140,6 +150,31 @@ pub struct CurveSource {
     pub seating_force_n: f64,
     /// CMOD added so the initial loading line passes through the origin, mm.
     pub cmod_shift_mm: f64,
+    /// Time column header, when the file has one (checked to run forward).
+    #[serde(default)]
+    pub time_column: Option<String>,
+    /// Temperature column header, when the file has one.
+    #[serde(default)]
+    pub temperature_column: Option<String>,
+    /// Test temperature (°C): the mean of the temperature column over the rows kept.
+    #[serde(default)]
+    pub temperature_c: Option<f64>,
+    /// The preamble's lines as written (at most [`PREAMBLE_KEPT`]).
+    #[serde(default)]
+    pub preamble: Vec<String>,
+    /// Leading rows of a pre-load hold (CMOD standing still before the ramp), merged into one.
+    #[serde(default)]
+    pub hold_rows: usize,
+    /// How long that hold lasted (s), when the file has a time column.
+    #[serde(default)]
+    pub hold_s: Option<f64>,
+    /// Points of a seating toe (below the loading line's start, before it) replaced by the
+    /// loading line.
+    #[serde(default)]
+    pub toe_points_removed: usize,
+    /// Rows over which the ripple filter averaged each kept point (1: no filter).
+    #[serde(default)]
+    pub filter_rows: usize,
     /// The specimen the file says it was measured on (a JSON `specimen`, a preamble line
     /// such as `Specimen type: DC(T)`), or the uploader stated; `None` when nobody said.
     #[serde(default)]
@@ -183,7 +218,7 @@ impl MeasuredCurve {
     pub fn read(text: &str, options: &ReadOptions) -> Result<Self, CurveError> {
         let trimmed = text.trim_start_matches('\u{feff}').trim_start();
         if trimmed.starts_with('{') {
-            json::read_json(trimmed)
+            json::read_json(trimmed, options.filter)
         } else {
             delimited::read_csv(trimmed, options)
         }
@@ -196,6 +231,7 @@ impl MeasuredCurve {
                 lines: (1..=cmod_mm.len()).collect(),
                 cmod: cmod_mm,
                 force: force_n,
+                ..Rows::default()
             },
             CurveSource {
                 format: "points".into(),
@@ -251,9 +287,14 @@ impl MeasuredCurve {
     }
 }
 
-/// Raw rows before cleaning: the file line of each (for errors), CMOD (mm), force (N).
+/// Raw rows before cleaning: the file line of each (for errors), CMOD (mm), force (N), and
+/// time (s) and temperature (°C) where the file has them.
+#[derive(Default)]
 struct Rows {
     lines: Vec<usize>,
     cmod: Vec<f64>,
     force: Vec<f64>,
+    time: Option<Vec<f64>>,
+    temperature: Option<Vec<f64>>,
+    filter: Filter,
 }

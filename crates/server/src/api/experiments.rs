@@ -4,7 +4,7 @@ use axum::Json;
 use axum::extract::{FromRequest, Multipart, Path, Query, Request, State};
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
-use fracfit_calib::curve::SpecimenKind;
+use fracfit_calib::curve::{Filter, SpecimenKind};
 use fracfit_calib::{ColumnChoice, ForceUnit, MeasuredCurve, ReadOptions};
 use fracfit_store::{NewExperiment, rfc3339};
 use serde::Deserialize;
@@ -31,6 +31,7 @@ pub struct UploadQuery {
     force_unit: Option<String>,
     column: Option<String>,
     specimen: Option<String>,
+    filter: Option<String>,
 }
 
 /// `POST /v1/experiments`: a CSV (`text/csv`, multipart `file`) or JSON curve.
@@ -65,6 +66,11 @@ pub async fn upload_experiment(
             .as_deref()
             .map(ColumnChoice::parse)
             .unwrap_or_default(),
+        filter: match q.filter.as_deref() {
+            None => Filter::default(),
+            Some(f) => Filter::parse(f)
+                .ok_or_else(|| Problem::field("filter", format!("'{f}' is not auto or none")))?,
+        },
     };
     let mut curve = MeasuredCurve::read(&text, &options)?;
     if let Some(stated) = q.specimen.as_deref() {

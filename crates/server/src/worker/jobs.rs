@@ -75,6 +75,7 @@ pub(super) fn calibration(store: &Store, handle: &Handle, job: &Job, hold: &Hold
         measured: &curves,
         replicate: None,
         config: plan.config,
+        candidate: None,
     };
     match calibrator.run(&control, sink) {
         Ok(mut result) => {
