@@ -78,6 +78,7 @@ fn run(
         measured: std::slice::from_ref(target),
         replicate: None,
         config,
+        candidate: None,
     }
     .run(control, sink)
 }
@@ -130,6 +131,7 @@ fn regression_a_one_parameter_fit_panicked_in_the_profile() {
             measured: std::slice::from_ref(&target),
             replicate: None,
             config: config(method),
+            candidate: None,
         }
         .run(&Control::new(200, None), quiet())
         .expect("a one-parameter fit");
