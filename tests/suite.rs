@@ -14,6 +14,7 @@ mod heterogeneous;
 mod joint;
 mod lab_records;
 mod lazy;
+mod modulus_scaling;
 mod newton;
 mod objectivity;
 mod path_following;

@@ -405,6 +405,10 @@ impl Calibrator<'_> {
             identifiability: information,
             residual_points: f.residuals.len(),
             config: self.config,
+            selection: None,
+            modulus: None,
+            standard: None,
+            run: None,
         })
     }
 

@@ -12,7 +12,8 @@ pub const STARTS: usize = 1;
 pub const SEED: u64 = 0;
 /// Compared curve points.
 pub const POINTS: usize = 100;
-/// Parameters fitted when none are named.
-pub const FIT: &str = "strength,fracture_energy";
+/// Parameters fitted when none are named: `auto`, E and the softening law chosen from the
+/// data ([`crate::select`]).
+pub const FIT: &str = crate::select::AUTO;
 /// Microstructure realisations per forward evaluation (1: the scene's own draw only).
 pub const REALISATIONS: usize = 1;

@@ -78,6 +78,19 @@ pub struct RunInfo {
     pub radius_mm: f64,
     /// `ligament` or `everywhere`.
     pub fracture_region: String,
+    /// Ligament length (mm).
+    #[serde(default)]
+    pub ligament_mm: f64,
+    /// Thickness (mm).
+    #[serde(default)]
+    pub thickness_mm: f64,
+    /// Operators (or K0 factors) this forward model condensed so far, over all its runs: one
+    /// for a fit that varies E, strength, fracture energy and softening only.
+    #[serde(default)]
+    pub condensations: usize,
+    /// Of its runs' operator lookups, those answered by rescaling for another E.
+    #[serde(default)]
+    pub rescaled: usize,
 }
 
 /// A scene run through the quasi-static solver, reusing condensed operators between runs.
@@ -131,15 +144,17 @@ impl SceneForward {
         self.last.lock().ok().and_then(|l| l.clone())
     }
 
-    /// Condensed-operator lookups answered from the cache, and those that condensed.
-    pub fn cache_counts(&self) -> (usize, usize) {
+    /// Condensed-operator lookups answered from the cache, those of them answered by
+    /// rescaling for another E, and those that condensed.
+    pub fn cache_counts(&self) -> (usize, usize, usize) {
         self.caches
             .lock()
             .map(|all| {
-                all.iter()
-                    .fold((0, 0), |(h, m), c| (h + c.hits, m + c.misses))
+                all.iter().fold((0, 0, 0), |(h, r, m), c| {
+                    (h + c.hits, r + c.rescaled, m + c.misses)
+                })
             })
-            .unwrap_or((0, 0))
+            .unwrap_or((0, 0, 0))
     }
 
     fn take_cache(&self) -> Result<CondensationCache, String> {
@@ -175,6 +190,7 @@ impl Forward for SceneForward {
         let run = simulate_cached(&scene, &mut cache, &mut |_| {});
         self.put_cache(cache);
         let sim = run.map_err(|e| e.to_string())?;
+        let (_, rescaled, condensations) = self.cache_counts();
         let s = sim.summary;
         if let Ok(mut last) = self.last.lock() {
             *last = Some(RunInfo {
@@ -185,6 +201,10 @@ impl Forward for SceneForward {
                 cohesive_bonds: s.cohesive_bonds,
                 radius_mm: s.radius_mm,
                 fracture_region: s.fracture_region,
+                ligament_mm: s.ligament_mm,
+                thickness_mm: scene.specimen.thickness_mm(),
+                condensations,
+                rescaled,
             });
         }
         Ok(s.curve)

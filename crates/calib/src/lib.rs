@@ -26,6 +26,7 @@ pub mod realisations;
 pub mod replicates;
 pub mod report;
 pub mod residuals;
+pub mod select;
 pub mod simplex;
 pub mod twin;
 pub mod uncertainty;

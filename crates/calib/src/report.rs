@@ -105,6 +105,68 @@ pub struct Calibration {
     pub residual_points: usize,
     /// The configuration used.
     pub config: SolverConfig,
+    /// With `fit: auto`: the candidate softening laws, their criterion and the one chosen.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub selection: Option<crate::select::Selection>,
+    /// With `fit: auto`: where E came from (the record's initial slope) and whether the data
+    /// determined it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub modulus: Option<crate::select::ModulusFromData>,
+    /// A DC(T)'s ASTM D7313 figures from the measured curve and from the fitted one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub standard: Option<StandardFigures>,
+    /// The fit's last forward run: the model's size, the solver level it used, and how
+    /// often the forward model condensed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run: Option<crate::forward::RunInfo>,
+}
+
+/// A DC(T)'s ASTM D7313 figures, from the data and from the fit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StandardFigures {
+    /// `ASTM D7313`.
+    pub standard: String,
+    /// The test temperature read from the record's temperature column (°C), if it has one.
+    pub temperature_c: Option<f64>,
+    /// From the measured (cleaned) curve; the first one with replicates.
+    pub measured: crate::curve::D7313Figures,
+    /// From the fitted curve.
+    pub fitted: crate::curve::D7313Figures,
+}
+
+impl Calibration {
+    /// Keeps the fit's last forward run (`info`) in [`Calibration::run`], and fills
+    /// [`Calibration::standard`] for a DC(T) (the run knows the ligament and thickness); an
+    /// SE(B) has none.
+    pub fn add_run(
+        &mut self,
+        measured: &crate::curve::MeasuredCurve,
+        info: Option<crate::forward::RunInfo>,
+    ) {
+        if let Some(i) = info.as_ref().filter(|i| i.specimen == "dct") {
+            self.standard =
+                StandardFigures::of(measured, &self.curve_fit, i.ligament_mm, i.thickness_mm);
+        }
+        self.run = info;
+    }
+}
+
+impl StandardFigures {
+    /// The figures of a fit's first measured curve and its fitted curve on a specimen with
+    /// this ligament and thickness (mm); `None` for a curve too short.
+    pub fn of(
+        measured: &crate::curve::MeasuredCurve,
+        fitted: &[[f64; 2]],
+        ligament_mm: f64,
+        thickness_mm: f64,
+    ) -> Option<Self> {
+        Some(Self {
+            standard: "ASTM D7313".into(),
+            temperature_c: measured.source.temperature_c,
+            measured: crate::curve::d7313(&measured.points(), ligament_mm, thickness_mm)?,
+            fitted: crate::curve::d7313(fitted, ligament_mm, thickness_mm)?,
+        })
+    }
 }
 
 /// One scene of a fit to several: its fitted curve and how it meets its measured curves.

@@ -9,15 +9,17 @@ use std::sync::Arc;
 use anyhow::Context;
 use clap::Args;
 use fracfit_calib::calibrate::Stage;
+use fracfit_calib::calibrate::time_budget;
 use fracfit_calib::curve::Filter;
 use fracfit_calib::defaults;
 use fracfit_calib::joint::{FitModel, specimen_mismatch};
 use fracfit_calib::replicates::ReplicateReport;
-use fracfit_calib::report::SpecimenFit;
+use fracfit_calib::report::{SpecimenFit, StandardFigures};
+use fracfit_calib::select::{AutoFit, Selection, plan_fit};
 use fracfit_calib::uncertainty::{Identifiability, combination};
 use fracfit_calib::{
-    Calibration, ColumnChoice, FitOptions, ForceUnit, MeasuredCurve, Param, Progress, ProgressSink,
-    ReadOptions, Space, calibrate,
+    Calibration, ColumnChoice, Control, FitOptions, ForceUnit, MeasuredCurve, Param, Progress,
+    ProgressSink, ReadOptions, Space, calibrate,
 };
 
 use crate::plot::{Series, svg};
@@ -38,8 +40,10 @@ pub struct CalibrateArgs {
     /// Override a field of every scene, e.g. `--set packing.radius_mm=1.0` (repeatable).
     #[arg(long = "set", value_name = "DOTTED.PATH=VALUE")]
     pub set: Vec<String>,
-    /// Parameters to fit: strength, fracture_energy, youngs_modulus, softening_shape; with a
-    /// viscoelastic bulk relaxation_time_scale; in a heterogeneous scene also a phase's own,
+    /// `auto`: E from the record's initial slope and the softening law (linear, bilinear,
+    /// exponential) chosen by BIC, each candidate fitting strength, fracture energy and E. Or
+    /// the parameters to fit: strength, fracture_energy, youngs_modulus, softening_shape; with
+    /// a viscoelastic bulk relaxation_time_scale; in a heterogeneous scene also a phase's own,
     /// as phase.quantity (mastic.strength, …).
     #[arg(long, default_value = defaults::FIT)]
     pub fit: String,
@@ -131,13 +135,13 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         .iter()
         .map(|path| load_curve(path, &options))
         .collect::<anyhow::Result<Vec<_>>>()?;
-    let params = Param::parse_list(&args.fit)?;
+    let refs: Vec<&fracfit_specimen::Scene> = scenes.iter().map(|(_, s)| s).collect();
+    let plan = plan_fit(&args.fit, scene, refs.len())?;
     let own = match args.per_scene.trim() {
         "" => Vec::new(),
         list => Param::parse_field(list, "--per-scene")?,
     };
-    let refs: Vec<&fracfit_specimen::Scene> = scenes.iter().map(|(_, s)| s).collect();
-    let space = Space::new(scene, &params, &Default::default())?.per_scene(
+    let space = Space::new(scene, &plan.params, &Default::default())?.per_scene(
         &own,
         &refs,
         &Default::default(),
@@ -161,14 +165,29 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
     if let Some((k, why)) = specimen_mismatch(&measured, &curve_scene, &scenes) {
         anyhow::bail!("--data {}: {why}", args.data[k].display());
     }
-    let model = FitModel::new(&scenes, &curve_scene, args.realisations, &measured, &space)?;
     let quiet = args.quiet;
     let sink: ProgressSink = Arc::new(move |p: &Progress| {
         if !quiet {
             eprintln!("{}", progress_line(p));
         }
     });
-    let mut result = calibrate(model.forward(), space, &measured, config, sink)?;
+    let (mut result, model) = if plan.auto {
+        let control = Control::new(config.max_evaluations, time_budget(config.time_budget_s)?);
+        AutoFit {
+            scene,
+            scene_name: &scenes[0].0,
+            realisations: args.realisations,
+            measured: &measured,
+            config,
+        }
+        .run(&control, sink)?
+    } else {
+        let model = FitModel::new(&scenes, &curve_scene, args.realisations, &measured, &space)?;
+        let result = calibrate(model.forward(), space, &measured, config, sink)?;
+        (result, model)
+    };
+    result.warnings.extend(plan.note);
+    result.add_run(&measured[0], model.last_run());
     if let Some(r) = result.replicates.as_mut() {
         for (fit, path) in r.curves.iter_mut().zip(&args.data) {
             fit.label = path.display().to_string();
@@ -396,6 +415,15 @@ fn print_table(r: &Calibration) {
             peaks.join(", ")
         );
     }
+    if let Some(m) = &r.modulus {
+        println!("{:<30} {}", "modulus", m.note);
+    }
+    if let Some(sel) = &r.selection {
+        print_selection(sel);
+    }
+    if let Some(st) = &r.standard {
+        print_standard(st);
+    }
     if let Some(id) = &r.identifiability {
         print_identifiability(id);
     }
@@ -414,6 +442,62 @@ fn print_table(r: &Calibration) {
     }
     for w in &r.warnings {
         println!("warning: {w}");
+    }
+}
+
+fn print_selection(sel: &Selection) {
+    println!(
+        "softening law by {} (n = {}, σ² = {:.3e}; the record's scatter {:.3e}):",
+        sel.criterion, sel.points, sel.noise_variance, sel.data_scatter_variance
+    );
+    println!(
+        "  {:<12} {:>3} {:>10} {:>12} {:>10} {:>6} {:>8}",
+        "law", "k", "RMS %", "BIC", "ΔBIC", "runs", "wall s"
+    );
+    for c in &sel.candidates {
+        let mark = if c.law == sel.chosen {
+            "  ← chosen"
+        } else {
+            ""
+        };
+        match &c.error {
+            Some(e) => println!("  {:<12} failed: {e}", c.law),
+            None => println!(
+                "  {:<12} {:>3} {:>10.3} {:>12.1} {:>10.1} {:>6} {:>8.1}{mark}",
+                c.law,
+                c.free_parameters,
+                c.rms_error_pct_of_peak,
+                c.criterion,
+                c.delta,
+                c.evaluations,
+                c.wall_s
+            ),
+        }
+    }
+}
+
+fn print_standard(st: &StandardFigures) {
+    let temperature = st
+        .temperature_c
+        .map_or_else(|| "not in the record".to_string(), |t| format!("{t:.1} °C"));
+    println!("{} figures (test temperature {temperature}):", st.standard);
+    println!(
+        "  {:<10} {:>12} {:>14} {:>14} {:>12}",
+        "", "Gf (J/m²)", "peak (N)", "CMOD peak (mm)", "to CMOD (mm)"
+    );
+    for (name, f) in [("measured", &st.measured), ("fitted", &st.fitted)] {
+        let end = if f.reached_end_force {
+            format!("{:.3}", f.end_cmod_mm)
+        } else {
+            format!(
+                "{:.3} (force above 0.1 kN: Gf a lower bound)",
+                f.end_cmod_mm
+            )
+        };
+        println!(
+            "  {name:<10} {:>12.1} {:>14.1} {:>14.4} {:>12}",
+            f.fracture_energy_j_m2, f.peak_force_n, f.cmod_at_peak_mm, end
+        );
     }
 }
 

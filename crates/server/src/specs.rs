@@ -4,6 +4,7 @@
 use std::collections::BTreeMap;
 
 use fracfit_calib::defaults;
+use fracfit_calib::select::plan_fit;
 use fracfit_calib::{FitOptions, Param, ParamOverride, SolverConfig, Space};
 use fracfit_specimen::Scene;
 use serde::{Deserialize, Serialize};
@@ -236,6 +237,10 @@ pub struct CalibrationPlan {
     pub space: Space,
     /// Solver configuration.
     pub config: SolverConfig,
+    /// `fit: [auto]` where candidate laws apply: the worker runs them.
+    pub auto: bool,
+    /// Why `auto` fell back to strength and fracture energy, if it did.
+    pub note: Option<String>,
 }
 
 /// Most replicate curves in one calibration: each adds its own fit.
@@ -363,8 +368,8 @@ impl CalibrationRequest {
     pub fn plan(&self, max_particles: f64) -> Result<CalibrationPlan, Problem> {
         self.experiments()?;
         let scene = self.scene.resolve(&self.set, max_particles)?;
-        let params = Param::parse_list(&self.fit.join(","))?;
-        let shared = Space::new(&scene, &params, &self.bounds)?;
+        let fit = plan_fit(&self.fit.join(","), &scene, 1 + self.other_specimens.len())?;
+        let shared = Space::new(&scene, &fit.params, &self.bounds)?;
         fracfit_calib::realisations::check(&scene, self.realisations)?;
         let names = self.scene_names();
         let mut scenes = vec![(names[0].clone(), scene)];
@@ -402,6 +407,8 @@ impl CalibrationRequest {
             curve_scenes: self.curve_scenes()?,
             space,
             config,
+            auto: fit.auto,
+            note: fit.note,
         })
     }
 }

@@ -128,7 +128,7 @@ impl CondensationCache {
             counts,
             key,
             || reduced::condense(&model.problem()),
-            reduced::Condensed::scaled,
+            |c, factor| c.scaled(factor, &model.elements),
         )
     }
 }
@@ -171,7 +171,7 @@ impl CondensationCache {
             counts,
             key,
             || reduced::Nominal::new(&model.problem()),
-            reduced::Nominal::scaled,
+            |n, factor| n.scaled(factor, &model.elements),
         )
     }
 }

@@ -122,6 +122,44 @@ fn solve_explicit(
     Ok(Solved::once(model, run, Some(info)))
 }
 
+/// The first CMOD increments the reduced level tries, as multiples of the scene's, when its
+/// first step does not converge: the step where the pin contacts settle. At the seed's
+/// scale the first step of 0.002 mm stalled at a residual of 2.5·10⁻³ N (E 20 GPa, linear)
+/// or 11 N (16 GPa, exponential) at every cut, where 0.005 or 0.0005 mm converged; the
+/// full level it fell back to took 85 s instead of 0.6.
+pub const FIRST_STEP_RETRIES: [f64; 2] = [2.5, 0.25];
+
+/// One reduced run over `condensed`, its first step retried at [`FIRST_STEP_RETRIES`] where
+/// it does not converge; with `everywhere`, the monitor of the bonds outside.
+fn drive_reduced(
+    condensed: &reduced::Condensed,
+    model: &Model,
+    everywhere: bool,
+    settings: &quasi_static::Settings,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<(quasi_static::Run, Option<reduced::Monitor>), SimulateError> {
+    let mut tried = *settings;
+    let mut retries = FIRST_STEP_RETRIES.iter();
+    loop {
+        let mut level = reduced::ReducedLevel::new(condensed, &model.elements)?;
+        if everywhere {
+            level.monitor = Some(reduced::Monitor::new(
+                &model.assembly.particles,
+                &model.watched,
+            ));
+        }
+        match quasi_static::drive(&mut level, &model.elements, &tried, progress) {
+            Ok(run) => return Ok((run, level.monitor.take())),
+            Err(e) => match (&e.error, retries.next()) {
+                (DemError::NoConvergence { step: 1, .. }, Some(m)) => {
+                    tried.initial_step_m = m * settings.initial_step_m;
+                }
+                _ => return Err(e.into()),
+            },
+        }
+    }
+}
+
 /// Reduced runs, growing the cohesive region wherever a condensed bond passes the
 /// threshold, until none does (or the round limit, which is reported).
 fn solve_reduced(
@@ -144,15 +182,8 @@ fn solve_reduced(
         let t = Instant::now();
         let condensed = cache.get_or_condense(scene, &growth, &model)?;
         setup_s += t.elapsed().as_secs_f64();
-        let mut level = reduced::ReducedLevel::new(&condensed, &model.elements)?;
-        if everywhere {
-            level.monitor = Some(reduced::Monitor::new(
-                &model.assembly.particles,
-                &model.watched,
-            ));
-        }
-        let run = quasi_static::drive(&mut level, &model.elements, &settings, progress)?;
-        let Some(monitor) = level.monitor.take() else {
+        let (run, monitor) = drive_reduced(&condensed, &model, everywhere, &settings, progress)?;
+        let Some(monitor) = monitor else {
             return Ok(Solved {
                 model,
                 run,

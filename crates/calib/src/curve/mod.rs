@@ -11,6 +11,7 @@ mod reduce;
 mod specimen;
 mod standard;
 
+pub use clean::loading_line;
 pub use reduce::{Filter, MAX_KEPT_POINTS};
 pub use specimen::SpecimenKind;
 pub use standard::{D7313_END_FORCE_N, D7313Figures, d7313};

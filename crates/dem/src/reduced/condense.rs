@@ -159,13 +159,14 @@ impl Nominal {
         self.grads.len() / 2
     }
 
-    /// The same problem with every stiffness multiplied by `factor` (the factor is shared).
-    pub fn scaled(&self, factor: f64) -> Self {
+    /// The same problem with every stiffness multiplied by `factor` (the factor is shared),
+    /// its nominal stiffnesses those of `elements` ([`exact_d0`]).
+    pub fn scaled(&self, factor: f64, elements: &[Element]) -> Self {
         Self {
             factor: Arc::clone(&self.factor),
             map: Arc::clone(&self.map),
             grads: Arc::clone(&self.grads),
-            d0: self.d0.iter().map(|v| v * factor).collect(),
+            d0: exact_d0(&self.d0, factor, elements),
             load: self.load,
             gauge: self.gauge.clone(),
             ke: self.ke.iter().map(|v| v / factor).collect(),
@@ -353,12 +354,39 @@ impl Condensed {
     /// The operator of the same problem with every stiffness multiplied by `factor`: what
     /// scaling E of all phases together does (ν fixed), since every spring of eqs. (5)–(8)
     /// and every rigid contact is proportional to E. The sparse factor is shared.
-    pub fn scaled(&self, factor: f64) -> Self {
+    /// `elements` are the problem's at the new E: their nominal stiffnesses replace the
+    /// rescaled ones where they match to rounding ([`exact_d0`]).
+    pub fn scaled(&self, factor: f64, elements: &[Element]) -> Self {
+        let mut operator = self.operator.scaled(factor);
+        operator.d0 = exact_d0(&self.operator.d0, factor, elements);
         Self {
-            operator: self.operator.scaled(factor),
-            nominal: Arc::new(self.nominal.scaled(factor)),
+            operator,
+            nominal: Arc::new(self.nominal.scaled(factor, elements)),
         }
     }
+}
+
+/// `d0` times `factor`, each entry replaced by the nominal stiffness of its element in
+/// `elements` where the two agree to rounding (10⁻⁹). The iterations take an element whose
+/// force differs from d0·δ as nonlinear: a rescaled d0 one rounding off the element's own
+/// stiffness made every element of a seed-scale DC(T) active, a run 2× slower and an
+/// exponential one's first step unconvergeable. A released spring (0) stays 0, and an
+/// entry that does not match stays rescaled, so the level's check still refuses it.
+fn exact_d0(d0: &[f64], factor: f64, elements: &[Element]) -> Vec<f64> {
+    d0.iter()
+        .enumerate()
+        .map(|(i, &v)| {
+            let scaled = v * factor;
+            let own = elements.get(i / 2).map(|e| {
+                let (kn, ks) = e.nominal_stiffness();
+                if i % 2 == 0 { kn } else { ks }
+            });
+            match own {
+                Some(k) if v != 0.0 && (k - scaled).abs() <= 1e-9 * k.abs().max(scaled.abs()) => k,
+                _ => scaled,
+            }
+        })
+        .collect()
 }
 
 /// Condenses a problem onto all its elements: 2M + 1 solves with K0 (M elements).

@@ -7,6 +7,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use fracfit_calib::joint::FitModel;
+use fracfit_calib::select::AutoFit;
 use fracfit_calib::{Calibrator, Control, MeasuredCurve, Progress, ProgressSink, Stop};
 use fracfit_specimen::simulate::{SimulateError, StepProgress, simulate};
 use fracfit_store::{Job, ProgressEvent, Store};
@@ -37,16 +38,6 @@ pub(super) fn calibration(store: &Store, handle: &Handle, job: &Job, hold: &Hold
             Err(why) => return Outcome::Failed(why),
         }
     }
-    let model = match FitModel::new(
-        &plan.scenes,
-        &plan.curve_scenes,
-        request.realisations,
-        &curves,
-        &plan.space,
-    ) {
-        Ok(m) => m,
-        Err(e) => return Outcome::Failed(e.to_string()),
-    };
     let budget = match fracfit_calib::calibrate::time_budget(plan.config.time_budget_s) {
         Ok(b) => b,
         Err(e) => return Outcome::Failed(e.to_string()),
@@ -69,16 +60,40 @@ pub(super) fn calibration(store: &Store, handle: &Handle, job: &Job, hold: &Hold
         };
         handle2.block_on(hold2.progress(&store2, &event));
     });
-    let calibrator = Calibrator {
-        forward: model.forward(),
-        space: plan.space,
-        measured: &curves,
-        replicate: None,
-        config: plan.config,
-        candidate: None,
+    let run = if plan.auto {
+        AutoFit {
+            scene: &plan.scenes[0].1,
+            scene_name: &plan.scenes[0].0,
+            realisations: request.realisations,
+            measured: &curves,
+            config: plan.config,
+        }
+        .run(&control, sink)
+    } else {
+        FitModel::new(
+            &plan.scenes,
+            &plan.curve_scenes,
+            request.realisations,
+            &curves,
+            &plan.space,
+        )
+        .and_then(|model| {
+            Calibrator {
+                forward: model.forward(),
+                space: plan.space.clone(),
+                measured: &curves,
+                replicate: None,
+                config: plan.config,
+                candidate: None,
+            }
+            .run(&control, sink)
+            .map(|r| (r, model))
+        })
     };
-    match calibrator.run(&control, sink) {
-        Ok(mut result) => {
+    match run {
+        Ok((mut result, model)) => {
+            result.warnings.extend(plan.note.clone());
+            result.add_run(&curves[0], model.last_run());
             if let Some(r) = result.replicates.as_mut() {
                 for (fit, (_, id)) in r.curves.iter_mut().zip(&experiments) {
                     fit.label = format!("experiment {id}");
