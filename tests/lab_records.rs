@@ -131,3 +131,102 @@ fn a_record_of_a_hundred_thousand_rows_is_thinned_not_truncated() {
     );
     assert!(s.final_force_n < D7313_END_FORCE_N);
 }
+
+/// The truth's values, by result key.
+const TRUTH: [(&str, f64); 5] = [
+    ("youngs_modulus_gpa", 20.0),
+    ("strength_mpa", 3.3),
+    ("fracture_energy_j_m2", 400.0),
+    ("softening_kink_opening_ratio", 0.3),
+    ("softening_kink_force_ratio", 0.35),
+];
+
+/// `fit: auto` on a machine export of the truth, from the bundled scene's values at R = 1.0.
+fn auto_fit(bilinear: bool) -> fracfit_calib::Calibration {
+    use fracfit_calib::select::AutoFit;
+    use fracfit_calib::{Control, SolverConfig};
+    let truth = truth_curve(20.0, bilinear);
+    let text = lab_record(&truth, &LabRecord::default());
+    let measured = [MeasuredCurve::read(&text, &ReadOptions::default()).expect("record")];
+    let scene = example_scene("dct_homogeneous.json", &["packing.radius_mm=1.0"]);
+    let config = SolverConfig::default();
+    let control = Control::new(config.max_evaluations, None);
+    let (mut result, model) = AutoFit {
+        scene: &scene,
+        scene_name: "dct_homogeneous.json",
+        realisations: 1,
+        measured: &measured,
+        config,
+    }
+    .run(
+        &control,
+        std::sync::Arc::new(|_: &fracfit_calib::Progress| {}),
+    )
+    .expect("auto fit");
+    result.add_run(&measured[0], model.last_run());
+    let s = result.selection.as_ref().expect("selection");
+    for c in &s.candidates {
+        println!(
+            "{}: k {} RMS {:.3} % BIC {:.1} Δ {:.1} runs {} {:?}",
+            c.law,
+            c.free_parameters,
+            c.rms_error_pct_of_peak,
+            c.criterion,
+            c.delta,
+            c.evaluations,
+            c.parameters
+        );
+    }
+    println!("{:?}", result.modulus);
+    result
+}
+
+#[test]
+fn fit_auto_picks_the_bilinear_law_of_a_bilinear_export_and_recovers_all_five() {
+    let r = auto_fit(true);
+    let s = r.selection.as_ref().expect("selection");
+    assert_eq!(s.chosen, "bilinear");
+    let m = r.modulus.as_ref().expect("modulus");
+    assert!(m.fitted, "the record determines E");
+    assert!(
+        (m.start_gpa - 20.0).abs() <= 0.05 * 20.0,
+        "E from the slope {} GPa",
+        m.start_gpa
+    );
+    for (key, want) in TRUTH {
+        let got = r.parameters[key].value;
+        assert!(
+            (got - want).abs() <= 0.02 * want,
+            "{key}: {got} against {want}"
+        );
+    }
+    let run = r.run.as_ref().expect("run");
+    assert_eq!(run.condensations, 1, "E free: condensed once");
+    // The standard's figures of the data and of the fit.
+    let st = r.standard.as_ref().expect("ASTM D7313 figures");
+    let t = st.temperature_c.expect("temperature");
+    assert!((t + 16.0).abs() < 0.1, "{t} °C");
+    let dg = st.fitted.fracture_energy_j_m2 / st.measured.fracture_energy_j_m2 - 1.0;
+    assert!(
+        dg.abs() <= 0.02,
+        "Gf of the fit against the data's: {:+.2} %",
+        100.0 * dg
+    );
+}
+
+#[test]
+fn fit_auto_picks_the_linear_law_of_a_linear_export() {
+    let r = auto_fit(false);
+    let s = r.selection.as_ref().expect("selection");
+    assert_eq!(
+        s.chosen, "linear",
+        "the criterion does not reward the kink's two parameters"
+    );
+    for (key, want) in &TRUTH[..3] {
+        let got = r.parameters[*key].value;
+        assert!(
+            (got - want).abs() <= 0.02 * want,
+            "{key}: {got} against {want}"
+        );
+    }
+}

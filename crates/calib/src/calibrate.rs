@@ -49,6 +49,19 @@ impl std::fmt::Debug for dyn Forward + '_ {
     }
 }
 
+/// `space` with each initial guess at a result's value (kept just inside the bounds): a fit
+/// that goes on from another's optimum.
+pub(crate) fn started_at(space: &Space, result: &Calibration) -> Space {
+    let mut space = space.clone();
+    for s in &mut space.specs {
+        let margin = 1e-6 * (s.upper - s.lower);
+        s.initial = result.parameters[&s.key()]
+            .value
+            .clamp(s.lower + margin, s.upper - margin);
+    }
+    space
+}
+
 /// How a start ended: its termination text, whether it met its tolerance, where it ended.
 #[derive(Default)]
 struct Ended {
@@ -104,13 +117,7 @@ impl Calibrator<'_> {
         control: &Control,
         sink: &ProgressSink,
     ) -> Result<ReplicateReport, CalibError> {
-        let mut space = self.space.clone();
-        for s in &mut space.specs {
-            let margin = 1e-6 * (s.upper - s.lower);
-            s.initial = joint.parameters[&s.key()]
-                .value
-                .clamp(s.lower + margin, s.upper - margin);
-        }
+        let space = started_at(&self.space, joint);
         let targets = Targets::new(self.measured, self.config.residuals);
         let ranges = targets.ranges();
         let joint_r = targets.evaluate(std::slice::from_ref(&joint.curve_fit));
@@ -344,8 +351,12 @@ impl Calibrator<'_> {
                 sigma2,
                 jac,
             };
-            id.profile = self.profiles(f, &at, &guess);
-            if id.profile.is_none() {
+            id.profile = if self.config.profiles {
+                self.profiles(f, &at, &guess)
+            } else {
+                None
+            };
+            if id.profile.is_none() && self.config.profiles {
                 warnings.push(
                     "no profile-likelihood intervals: stopped (cancel or time budget); the \
                      identifiability rests on the information matrix alone"

@@ -58,6 +58,9 @@ pub struct SolverConfig {
     pub lm: LmSettings,
     /// How residuals are formed.
     pub residuals: ResidualOptions,
+    /// Whether the profile-likelihood intervals are run after the fit (`fit: auto` runs
+    /// them for the chosen law only).
+    pub profiles: bool,
 }
 
 impl Default for SolverConfig {
@@ -73,6 +76,7 @@ impl Default for SolverConfig {
             cost_tolerance: 1e-4,
             lm: LmSettings::default(),
             residuals: ResidualOptions::default(),
+            profiles: true,
         }
     }
 }

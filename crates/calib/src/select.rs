@@ -28,7 +28,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::CalibError;
-use crate::calibrate::{Calibration, Calibrator, SolverConfig};
+use crate::calibrate::{Calibration, Calibrator, SolverConfig, started_at};
 use crate::curve::{MeasuredCurve, loading_line};
 use crate::joint::FitModel;
 use crate::objective::Control;
@@ -78,7 +78,7 @@ pub struct Candidate {
     pub criterion: f64,
     /// Its criterion minus the chosen one's.
     pub delta: f64,
-    /// Forward runs (with profiles, those of the chosen only).
+    /// Forward runs of its fit (the chosen one's profiles are counted in the result only).
     pub evaluations: usize,
     /// Wall time (s).
     pub wall_s: f64,
@@ -215,7 +215,8 @@ impl AutoFit<'_> {
         })
     }
 
-    /// One candidate fitted from E = `e_gpa` (E free unless `fix_modulus`).
+    /// One candidate fitted from E = `e_gpa` (E free unless `fix_modulus`), without
+    /// profiles.
     fn fit_candidate(
         &self,
         law: SofteningName,
@@ -223,7 +224,7 @@ impl AutoFit<'_> {
         fix_modulus: bool,
         control: &Control,
         sink: &ProgressSink,
-    ) -> Result<(Calibration, FitModel), CalibError> {
+    ) -> Result<Fitted, CalibError> {
         let mut scene = self.scene.clone();
         scene.material.softening = law;
         scene.material.youngs_modulus_gpa = e_gpa;
@@ -238,14 +239,44 @@ impl AutoFit<'_> {
         let model = self.model(&scene, &space)?;
         let result = Calibrator {
             forward: model.forward(),
+            space: space.clone(),
+            measured: self.measured,
+            replicate: None,
+            config: SolverConfig {
+                profiles: false,
+                ..self.config
+            },
+            candidate: Some(law_name(law).to_string()),
+        }
+        .run(&control.child(), Arc::clone(sink))?;
+        Ok(Fitted {
+            result,
+            model,
+            space,
+            modulus_fitted: !fix_modulus,
+        })
+    }
+
+    /// The chosen candidate again from its optimum, with its profiles (if the caller's
+    /// configuration asks for them), on the same forward model (no new condensation).
+    fn with_profiles(
+        &self,
+        chosen: Fitted,
+        law: &str,
+        control: &Control,
+        sink: &ProgressSink,
+    ) -> Result<Fitted, CalibError> {
+        let space = started_at(&chosen.space, &chosen.result);
+        let result = Calibrator {
+            forward: chosen.model.forward(),
             space,
             measured: self.measured,
             replicate: None,
             config: self.config,
-            candidate: Some(law_name(law).to_string()),
+            candidate: Some(law.to_string()),
         }
         .run(&control.child(), Arc::clone(sink))?;
-        Ok((result, model))
+        Ok(Fitted { result, ..chosen })
     }
 
     /// A candidate with E free, and again with E held where the data leave it undetermined.
@@ -255,17 +286,17 @@ impl AutoFit<'_> {
         modulus: &ModulusFromData,
         control: &Control,
         sink: &ProgressSink,
-    ) -> Result<(Calibration, FitModel, bool), CalibError> {
-        let (r, m) = self.fit_candidate(law, modulus.start_gpa, false, control, sink)?;
-        let e = &r.parameters[Param::YoungsModulus.key()];
+    ) -> Result<Fitted, CalibError> {
+        let free = self.fit_candidate(law, modulus.start_gpa, false, control, sink)?;
+        let e = &free.result.parameters[Param::YoungsModulus.key()];
         let determined = e
             .std_error
             .is_some_and(|se| se / e.value <= MODULUS_DETERMINED);
-        if determined {
-            return Ok((r, m, true));
+        // Stopped (cancel, budget), the free fit is what there is.
+        if determined || control.stop().is_some() {
+            return Ok(free);
         }
-        let (r, m) = self.fit_candidate(law, modulus.start_gpa, true, control, sink)?;
-        Ok((r, m, false))
+        self.fit_candidate(law, modulus.start_gpa, true, control, sink)
     }
 
     /// Runs the candidates and returns the chosen one's calibration (with the selection and
@@ -294,9 +325,23 @@ impl AutoFit<'_> {
             })
             .collect();
         let (mut selection, chosen) = choose(fits, self.measured)?;
-        let (mut result, model, e_fitted) = chosen;
-        modulus.fitted = e_fitted;
-        if !e_fitted {
+        let law = selection.chosen.clone();
+        // Stopped (cancel, time budget): the best candidate so far, without its profiles.
+        let chosen = match control.stop() {
+            Some(_) => chosen,
+            None => self.with_profiles(chosen, &law, control, &sink)?,
+        };
+        let Fitted {
+            mut result,
+            model,
+            modulus_fitted,
+            ..
+        } = chosen;
+        modulus.fitted = modulus_fitted;
+        // Every run the choice took: the slope's, each candidate's, the chosen's profiles.
+        let candidate_runs: usize = selection.candidates.iter().map(|c| c.evaluations).sum();
+        result.evaluations += 1 + candidate_runs;
+        if !modulus_fitted {
             modulus.note.push_str(&format!(
                 "; the data did not determine E (relative standard error above {:.0} %), so it \
                  was held there",
@@ -329,7 +374,13 @@ impl AutoFit<'_> {
     }
 }
 
-type Fitted = (Calibration, FitModel, bool);
+/// A candidate's fit: its result, its forward model and space, and whether E was free.
+struct Fitted {
+    result: Calibration,
+    model: FitModel,
+    space: Space,
+    modulus_fitted: bool,
+}
 
 /// The choice among the candidates' fits (`(law, fit, wall s)`).
 fn choose(
@@ -338,15 +389,15 @@ fn choose(
 ) -> Result<(Selection, Fitted), CalibError> {
     let n = fits
         .iter()
-        .find_map(|(_, r, _)| r.as_ref().ok().map(|(c, _, _)| c.residual_points))
+        .find_map(|(_, r, _)| r.as_ref().ok().map(|f| f.result.residual_points))
         .unwrap_or(0);
     let scatter = measured.iter().map(scatter_variance).sum::<f64>() / measured.len().max(1) as f64;
     let richest = fits
         .iter()
         .filter_map(|(_, r, _)| r.as_ref().ok())
-        .max_by_key(|(c, _, _)| c.parameters.len());
+        .max_by_key(|f| f.result.parameters.len());
     let sigma2 = richest
-        .map(|(c, _, _)| c.cost / (n.saturating_sub(c.parameters.len())).max(1) as f64)
+        .map(|f| f.result.cost / (n.saturating_sub(f.result.parameters.len())).max(1) as f64)
         .unwrap_or(scatter)
         .max(scatter);
     let ln_n = (n.max(1) as f64).ln();
@@ -356,7 +407,8 @@ fn choose(
     for (law, fit, wall_s) in fits {
         let name = law_name(law).to_string();
         match fit {
-            Ok((c, m, e)) => {
+            Ok(fitted) => {
+                let c = &fitted.result;
                 let k = c.parameters.len();
                 let criterion = c.cost / sigma2 + k as f64 * ln_n;
                 candidates.push(Candidate {
@@ -377,7 +429,7 @@ fn choose(
                     error: None,
                 });
                 if best.as_ref().is_none_or(|(b, _, _)| criterion < *b) {
-                    best = Some((criterion, (c, m, e), name));
+                    best = Some((criterion, fitted, name));
                 }
             }
             Err(e) => {

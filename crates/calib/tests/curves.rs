@@ -339,6 +339,32 @@ fn malformed(plain: &str) -> Vec<Case> {
             expect: Expect::Fails(Some(1), Some("load_mean"), "no such column"),
         },
         Case {
+            name: "a machine export without its CMOD channel",
+            text: file("Test: ASTM D7313\n", "Time (s),Force (kN)", 250, comma),
+            options: default(),
+            expect: Expect::Fails(
+                Some(2),
+                None,
+                "no CMOD column among 'Time (s)', 'Force (kN)'",
+            ),
+        },
+        Case {
+            name: "time running backwards",
+            text: file("", "Time (s),CMOD (mm),Force (kN)", 250, |c, f| {
+                // Row 35 (line 36, CMOD 0.2731 mm) goes back 2 s.
+                let t = c / 0.017 - if (c - 0.27310).abs() < 1e-4 { 2.0 } else { 0.0 };
+                format!("{t:.3},{c:.5},{f:.5}")
+            }),
+            options: default(),
+            expect: Expect::Fails(Some(36), Some("Time (s)"), "time goes back"),
+        },
+        Case {
+            name: "fewer than 20 points before the peak",
+            text: file("", "CMOD (mm),Force (kN)", 150, comma),
+            options: default(),
+            expect: Expect::Fails(Some(17), Some("Force (kN)"), "points before the peak"),
+        },
+        Case {
             name: "JSON with a null force",
             text: json("force_n", 1e3).replacen("\"force_n\": [0.0", "\"force_n\": [null", 1),
             options: default(),

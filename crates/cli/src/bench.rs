@@ -8,6 +8,7 @@
 //! then over that range), else the full quasi-static level.
 
 mod convergence;
+mod fit_runs;
 mod viscoelastic;
 
 use std::fmt::Write as _;
@@ -35,7 +36,8 @@ pub struct BenchArgs {
     /// `--quick` (about 5 minutes), none with it; 0 skips it.
     #[arg(long, value_name = "MM")]
     pub explicit_cmod_mm: Option<f64>,
-    /// Run only this group: `ligament` (the homogeneous DC(T) levels), `everywhere` (its
+    /// Run only this group: `fit` (a calibration's forward runs with E fixed and E free, per
+    /// softening law, at R = 0.35 mm, 1.0 with `--quick`), `ligament` (the homogeneous DC(T) levels), `everywhere` (its
     /// `"everywhere"` region at R = 1.0 mm), `heterogeneous` (case 2 at R = 0.7 mm) or
     /// `viscoelastic` (the viscoelastic DC(T) and its elastic twin, full and reduced, and
     /// case 2 with a viscoelastic mastic and interface against its elastic twin).
@@ -295,6 +297,15 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
         anyhow::bail!("--only: {g:?} is not a group ({})", GROUPS.join(", "));
     }
     let wants = |g: &str| only.is_none_or(|o| o == g);
+    if only == Some("fit") {
+        let rows = fit_runs::sweep(if args.quick { 1.0 } else { 0.35 })?;
+        if args.json {
+            println!("{}", serde_json::to_string_pretty(&rows)?);
+        } else {
+            fit_runs::print(&rows);
+        }
+        return Ok(());
+    }
     let mut groups = Vec::new();
     for &r in radii {
         if wants("ligament") {
@@ -329,7 +340,13 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
 }
 
 /// What `--only` takes.
-const GROUPS: [&str; 4] = ["ligament", "everywhere", "heterogeneous", "viscoelastic"];
+const GROUPS: [&str; 5] = [
+    "ligament",
+    "everywhere",
+    "heterogeneous",
+    "viscoelastic",
+    "fit",
+];
 
 fn print_table(rows: &[Row]) {
     println!(

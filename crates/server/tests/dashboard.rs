@@ -244,6 +244,19 @@ async fn dashboard_uploads_calibrates_plots_and_cancels_in_a_real_browser() {
         ["measured", "fitted"],
         "measured and fitted curves overlaid"
     );
+    // The page's default fit is auto: the candidate laws' table and the standard's figures.
+    let selection = text_of(&c, "#selection").await;
+    assert!(
+        ["linear", "bilinear", "exponential", "(chosen)", "BIC"]
+            .iter()
+            .all(|w| selection.contains(w)),
+        "{selection}"
+    );
+    let standard = text_of(&c, "#standard").await;
+    assert!(
+        standard.contains("measured") && standard.contains("fitted") && standard.contains("J/m²"),
+        "{standard}"
+    );
     let scene = text_of(&c, "#scene").await;
     assert!(
         scene.contains("particles") && scene.contains("quasi-static reduced"),
@@ -262,7 +275,8 @@ async fn dashboard_uploads_calibrates_plots_and_cancels_in_a_real_browser() {
             Promise.all([0.92, 1.08].map(k => json("/v1/experiments?name=scaled",
                 {cmod_mm: e.curve.cmod_mm, force_n: e.curve.force_n.map(f => k * f)})))
         ).then(es => json("/v1/calibrations", {experiment_ids: [1, es[0].id, es[1].id],
-            scene: "dct_homogeneous", set: ["packing.radius_mm=1.5"]})).then(j => j.id);
+            scene: "dct_homogeneous", set: ["packing.radius_mm=1.5"],
+            fit: ["strength", "fracture_energy"]})).then(j => j.id);
     "#;
     let job = c
         .execute(replicates, vec![])

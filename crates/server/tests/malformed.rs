@@ -46,6 +46,26 @@ async fn malformed_requests_get_the_right_4xx_problem_and_change_nothing() {
             .collect()
     };
     let (many, word) = (with_bad_cell(8, "NaN"), with_bad_cell(3, "abc"));
+    // Lab exports gone wrong: no CMOD channel, time running back, a peak at the 5th row.
+    let rise_fall = |i: usize| {
+        if i < 5 {
+            i as f64
+        } else {
+            5.0 * (-(i as f64 - 5.0) / 8.0).exp()
+        }
+    };
+    let no_cmod: String = std::iter::once("Time (s),Force (kN)\n".to_string())
+        .chain((0..30).map(|i| format!("{i},{}\n", rise_fall(i))))
+        .collect();
+    let time_back: String = std::iter::once("Time (s),CMOD (mm),Force (kN)\n".to_string())
+        .chain((0..30).map(|i| {
+            let t = if i == 12 { 3.0 } else { i as f64 };
+            format!("{t},{},{}\n", i as f64 * 0.01, rise_fall(i.min(4) + i / 6))
+        }))
+        .collect();
+    let early_peak: String = std::iter::once("CMOD (mm),Force (kN)\n".to_string())
+        .chain((0..30).map(|i| format!("{},{}\n", i as f64 * 0.01, rise_fall(i))))
+        .collect();
     let (post, get_) = (Method::POST, Method::GET);
     let cal = "/v1/calibrations";
     let mut cases = vec![
@@ -80,6 +100,30 @@ async fn malformed_requests_get_the_right_4xx_problem_and_change_nothing() {
             b"x,y\n1,2\n".to_vec(),
             422,
             Some("body"),
+        ),
+        bad(
+            post.clone(),
+            "/v1/experiments",
+            "text/csv",
+            no_cmod.into_bytes(),
+            422,
+            Some("body"),
+        ),
+        bad(
+            post.clone(),
+            "/v1/experiments",
+            "text/csv",
+            time_back.into_bytes(),
+            422,
+            Some("Time (s)"),
+        ),
+        bad(
+            post.clone(),
+            "/v1/experiments",
+            "text/csv",
+            early_peak.into_bytes(),
+            422,
+            Some("Force (kN)"),
         ),
         bad(
             post.clone(),

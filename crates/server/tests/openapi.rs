@@ -112,7 +112,10 @@ fn every_enum_value_of_the_calibration_schema_is_accepted() {
     let fit = props["fit"]["items"]["enum"].as_array().expect("fit enum");
     for p in fit {
         let p = p.as_str().expect("a name");
-        assert!(Param::parse_list(p).is_ok(), "fit {p}");
+        assert!(
+            p == fracfit_calib::select::AUTO || Param::parse_list(p).is_ok(),
+            "fit {p}"
+        );
     }
     assert!(Method::parse("no-such-solver").is_err());
 }
@@ -129,7 +132,7 @@ fn the_library_cli_and_api_share_one_definition_of_each_fit_default() {
     let api = filled::<CalibrationRequest>(json!({"experiment_id": 1, "scene": "x"}));
     assert_eq!(api["solver"], defaults::SOLVER);
     assert_eq!(api["max_evals"], defaults::MAX_EVALUATIONS);
-    assert_eq!(api["fit"].as_array().map(Vec::len), Some(2));
+    assert_eq!(api["fit"], json!([defaults::FIT]));
 }
 
 /// The document marked `/healthz` and `/metrics` as needing a token, which they never did:

@@ -109,6 +109,37 @@ fn find_header(lines: &[&str]) -> Option<(usize, u8, Vec<String>)> {
     })
 }
 
+/// Why no header was found: a line naming a force column but no CMOD column (a machine's
+/// export without the clip gauge's channel) is named with its columns; else no header.
+fn missing_column(lines: &[&str]) -> CurveError {
+    let named = lines.iter().enumerate().find_map(|(i, line)| {
+        [b'\t', b';', b','].into_iter().find_map(|d| {
+            let fields = fields_of(line, d);
+            (fields.len() >= 2 && fields.iter().any(|f| is_force(f))).then_some((i, fields))
+        })
+    });
+    match named {
+        Some((i, fields)) => CurveError::new(
+            Some(i + 1),
+            None,
+            format!(
+                "no CMOD column among {} (a column named 'CMOD', 'crack mouth' or 'opening')",
+                fields
+                    .iter()
+                    .map(|f| format!("'{}'", f.trim()))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        ),
+        None => CurveError::new(
+            None,
+            None,
+            "no header line naming a CMOD column ('CMOD', 'crack mouth', 'opening') and a \
+             force column ('force', 'load')",
+        ),
+    }
+}
+
 fn parse_number(cell: &str, decimal_comma: bool) -> Option<f64> {
     let t = cell.trim();
     if decimal_comma {
@@ -271,14 +302,8 @@ fn cell(
 
 pub(super) fn read_csv(text: &str, options: &ReadOptions) -> Result<MeasuredCurve, CurveError> {
     let lines: Vec<&str> = text.lines().collect();
-    let (header_at, delimiter, header) = find_header(&lines).ok_or_else(|| {
-        CurveError::new(
-            None,
-            None,
-            "no header line naming a CMOD column ('CMOD', 'crack mouth', 'opening') and a \
-             force column ('force', 'load')",
-        )
-    })?;
+    let (header_at, delimiter, header) =
+        find_header(&lines).ok_or_else(|| missing_column(&lines))?;
     let header_line = header_at + 1;
     let columns = parse_header(&header);
     let cmod_col = columns

@@ -1,0 +1,160 @@
+//! `fracfit calibrate` on a test machine's export (issue 37): by default E and the softening
+//! law come from the data, the standard's figures are printed beside the fit, progress goes
+//! through every stage, and a broken export is refused naming its line and column.
+
+mod support {
+    pub mod run;
+}
+
+use support::run::{example, fracfit, fracfit_json};
+
+/// ASTM D7313's Gf of a lab file computed here on its own rows, independently of the
+/// reader: tab-separated, force in kN (negative), CMOD in mm, trapezoids up to the first row
+/// after the peak at or below 0.1 kN, over the ligament (82.5 mm) and thickness (50 mm).
+fn d7313_by_hand(text: &str) -> f64 {
+    let rows: Vec<(f64, f64)> = text
+        .lines()
+        .filter_map(|l| {
+            let cells: Vec<f64> = l.split('\t').map_while(|c| c.trim().parse().ok()).collect();
+            (cells.len() == 5).then(|| (cells[3], -1e3 * cells[2]))
+        })
+        .collect();
+    let peak_at = rows
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.1.total_cmp(&b.1.1))
+        .map(|(i, _)| i)
+        .expect("rows");
+    let end = (peak_at..rows.len())
+        .find(|&i| rows[i].1 <= 100.0)
+        .expect("force falls to 0.1 kN");
+    let work: f64 = rows[..=end]
+        .windows(2)
+        .map(|w| 0.5 * (w[0].1 + w[1].1) * (w[1].0 - w[0].0))
+        .sum();
+    1e3 * work / (82.5 * 50.0)
+}
+
+#[test]
+fn calibrate_by_default_chooses_e_and_the_law_and_prints_the_standard_figures() {
+    let (scene, data) = (
+        example("dct_homogeneous.json"),
+        example("dct_lab_export.tsv"),
+    );
+    let (v, stderr) = fracfit_json(&[
+        "calibrate",
+        "--scene",
+        &scene,
+        "--data",
+        &data,
+        "--set",
+        "packing.radius_mm=1.5",
+        "--json",
+    ]);
+    let selection = &v["selection"];
+    let laws: Vec<&str> = selection["candidates"]
+        .as_array()
+        .expect("candidates")
+        .iter()
+        .filter_map(|c| c["law"].as_str())
+        .collect();
+    assert_eq!(laws, ["linear", "bilinear", "exponential"]);
+    assert_eq!(selection["chosen"], "bilinear", "{selection}");
+    assert!(v["parameters"]["youngs_modulus_gpa"]["value"].is_number());
+    assert_eq!(v["modulus"]["fitted"], true);
+    assert_eq!(v["run"]["condensations"], 1, "{}", v["run"]);
+    // Progress through every stage: the candidates' iterations and the profiles.
+    for law in laws {
+        assert!(
+            stderr.contains(&format!("[{law}] joint start 1 iteration")),
+            "{law}"
+        );
+    }
+    assert!(stderr.contains("profile of strength_mpa"), "{stderr}");
+    // The standard's Gf of the data, against an integration of the file's own rows.
+    let text = std::fs::read_to_string(&data).expect("export");
+    let by_hand = d7313_by_hand(&text);
+    let read = v["standard"]["measured"]["fracture_energy_j_m2"]
+        .as_f64()
+        .expect("measured Gf");
+    assert!(
+        (read - by_hand).abs() <= 1e-3 * by_hand,
+        "D7313 Gf {read} J/m² against {by_hand} by hand"
+    );
+    let t = v["standard"]["temperature_c"]
+        .as_f64()
+        .expect("temperature");
+    assert!((t + 16.0).abs() < 0.1, "{t} °C");
+}
+
+#[test]
+fn a_broken_export_is_refused_naming_its_line_and_column() {
+    let dir = std::env::temp_dir().join(format!("fracfit-broken-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let good = std::fs::read_to_string(example("dct_lab_export.tsv")).expect("export");
+    let lines: Vec<&str> = good.lines().collect();
+    // Without the CMOD channel (the 4th column); time running back at line 400; only the
+    // rows from 15 before the peak's (too few before it).
+    let no_cmod: String = lines
+        .iter()
+        .map(|l| {
+            let cells: Vec<&str> = l.split('\t').collect();
+            if cells.len() == 5 {
+                format!("{}\t{}\t{}\t{}\n", cells[0], cells[1], cells[2], cells[4])
+            } else {
+                format!("{l}\n")
+            }
+        })
+        .collect();
+    let time_back: String = lines
+        .iter()
+        .enumerate()
+        .map(|(i, l)| {
+            if i + 1 == 400 {
+                format!("0.000{}\n", &l[l.find('\t').unwrap_or(0)..])
+            } else {
+                format!("{l}\n")
+            }
+        })
+        .collect();
+    let peak_line = lines
+        .iter()
+        .enumerate()
+        .filter_map(|(i, l)| Some((i, l.split('\t').nth(2)?.trim().parse::<f64>().ok()?)))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(i, _)| i)
+        .expect("a peak");
+    let short: String = lines[..6]
+        .iter()
+        .chain(&lines[peak_line - 15..])
+        .map(|l| format!("{l}\n"))
+        .collect();
+    for (name, text, says) in [
+        (
+            "no_cmod.tsv",
+            no_cmod,
+            "line 6: no CMOD column among 'Time (s)'",
+        ),
+        (
+            "time_back.tsv",
+            time_back,
+            "line 400, column 'Time (s)': time goes back",
+        ),
+        ("short.tsv", short, "column 'Force (kN)': only"),
+    ] {
+        let path = dir.join(name);
+        std::fs::write(&path, text).expect("write");
+        let out = fracfit(&[
+            "calibrate",
+            "--scene",
+            &example("dct_homogeneous.json"),
+            "--data",
+            &path.to_string_lossy(),
+            "--quiet",
+        ]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{name} was accepted");
+        assert!(stderr.contains(says), "{name}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{name}: {stderr}");
+    }
+}
