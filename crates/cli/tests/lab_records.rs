@@ -9,9 +9,14 @@ mod support {
 use support::run::{example, fracfit, fracfit_json};
 
 /// ASTM D7313's Gf of a lab file computed here on its own rows, independently of the
-/// reader: tab-separated, force in kN (negative), CMOD in mm, trapezoids up to the first row
-/// after the peak at or below 0.1 kN, over the ligament (82.5 mm) and thickness (50 mm).
-fn d7313_by_hand(text: &str) -> f64 {
+/// reader: tab-separated, force in kN (negative), CMOD in mm; trapezoids up to `end_mm` (the
+/// reader's 0.1 kN point: in a tail falling 50 N/mm, a ±5 N ripple moves the first raw row
+/// below 0.1 kN by up to 0.1 mm, so the end is checked apart), over the ligament (82.5 mm)
+/// and thickness (50 mm). The
+/// seating toe is compensated the textbook way (ASTM D638): below the last row of the
+/// elastic stretch (10–15 % of the peak, where the bundled record is linear) the curve is the
+/// least-squares line through that stretch, from where it meets zero force.
+fn d7313_by_hand(text: &str, end_mm: f64) -> f64 {
     let rows: Vec<(f64, f64)> = text
         .lines()
         .filter_map(|l| {
@@ -25,14 +30,29 @@ fn d7313_by_hand(text: &str) -> f64 {
         .max_by(|a, b| a.1.1.total_cmp(&b.1.1))
         .map(|(i, _)| i)
         .expect("rows");
-    let end = (peak_at..rows.len())
-        .find(|&i| rows[i].1 <= 100.0)
-        .expect("force falls to 0.1 kN");
-    let work: f64 = rows[..=end]
+    let peak = rows[peak_at].1;
+    let stretch: Vec<usize> = (0..peak_at)
+        .filter(|&i| rows[i].1 >= 0.10 * peak && rows[i].1 <= 0.15 * peak)
+        .collect();
+    let m = stretch.len() as f64;
+    let (mx, my) = stretch.iter().fold((0.0, 0.0), |(a, b), &i| {
+        (a + rows[i].0 / m, b + rows[i].1 / m)
+    });
+    let (sxy, sxx) = stretch.iter().fold((0.0, 0.0), |(a, b), &i| {
+        let (dx, dy) = (rows[i].0 - mx, rows[i].1 - my);
+        (a + dx * dy, b + dx * dx)
+    });
+    let zero = mx - my * sxx / sxy;
+    let k = *stretch.last().expect("an elastic stretch");
+    // The reader's CMOD starts where the line meets zero force.
+    let end = end_mm + zero;
+    let triangle = 0.5 * rows[k].1 * (rows[k].0 - zero);
+    let work: f64 = rows[k..]
         .windows(2)
+        .filter(|w| w[1].0 <= end)
         .map(|w| 0.5 * (w[0].1 + w[1].1) * (w[1].0 - w[0].0))
         .sum();
-    1e3 * work / (82.5 * 50.0)
+    1e3 * (triangle + work) / (82.5 * 50.0)
 }
 
 #[test]
@@ -73,8 +93,13 @@ fn calibrate_by_default_chooses_e_and_the_law_and_prints_the_standard_figures() 
     assert!(stderr.contains("profile of strength_mpa"), "{stderr}");
     // The standard's Gf of the data, against an integration of the file's own rows.
     let text = std::fs::read_to_string(&data).expect("export");
-    let by_hand = d7313_by_hand(&text);
-    let read = v["standard"]["measured"]["fracture_energy_j_m2"]
+    let measured = &v["standard"]["measured"];
+    let end_mm = measured["end_cmod_mm"].as_f64().expect("end");
+    // A ±40-row moving average of the export's force crosses 0.1 kN at 2.138 mm (after the
+    // toe's 0.015 mm): the reader's end, filtered over fewer rows, lies within 0.05 mm.
+    assert!((end_mm - 2.13).abs() <= 0.05, "end at {end_mm} mm");
+    let by_hand = d7313_by_hand(&text, end_mm);
+    let read = measured["fracture_energy_j_m2"]
         .as_f64()
         .expect("measured Gf");
     assert!(

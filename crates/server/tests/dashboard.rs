@@ -562,15 +562,18 @@ async fn a_closed_event_stream_is_resumed_with_last_event_id_and_draws_each_poin
     open(&c, &format!("{base}/#/jobs/calibration/{id}")).await;
     wait_text(&c, "#job-state", |t| t == "succeeded").await;
     let events = service.state.store.events(id, 0).await.expect("events");
+    // Every fit-stage event of every candidate law is one drawn point (the profiles' are
+    // not drawn: their best cost stays the optimum's).
     let joint = events
         .iter()
-        .filter(|e| e.payload.get("replicate").is_none())
+        .filter(|e| e.payload.get("replicate").is_none() && e.payload["stage"] != "profile")
         .count();
     let start = Instant::now();
     let (costs, connections) = loop {
         let got = c
             .execute(
-                "return [window.costs.length, window.streamConnections];",
+                "return [Object.values(window.costsBy).reduce((n, s) => n + s.length, 0), \
+                 window.streamConnections];",
                 vec![],
             )
             .await
