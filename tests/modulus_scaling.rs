@@ -97,6 +97,15 @@ fn regression_a_seed_scale_fit_with_e_free_fell_back_to_the_full_level() {
             assert_eq!(info.solver, "quasi-static reduced", "{law} at {e} GPa");
             assert_eq!(info.condensations, 1, "{law} at {e} GPa: condensed again");
         }
-        assert_eq!(forward.last_run().map(|i| i.rescaled), Some(2), "{law}");
+        let info = forward.last_run().expect("a run");
+        assert_eq!(info.rescaled, 2, "{law}");
+        let reduced = info.runs_by_level.get("quasi-static reduced").copied();
+        assert_eq!(reduced, Some(3), "{law}: {:?}", info.runs_by_level);
+        assert_eq!(
+            info.runs_by_level.len(),
+            1,
+            "{law}: {:?}",
+            info.runs_by_level
+        );
     }
 }

@@ -91,6 +91,10 @@ pub struct RunInfo {
     /// Of its runs' operator lookups, those answered by rescaling for another E.
     #[serde(default)]
     pub rescaled: usize,
+    /// Every successful run of this forward model so far, counted by the solver level it
+    /// used (`quasi-static reduced`, or a fallback with its reason).
+    #[serde(default)]
+    pub runs_by_level: std::collections::BTreeMap<String, usize>,
 }
 
 /// A scene run through the quasi-static solver, reusing condensed operators between runs.
@@ -193,6 +197,11 @@ impl Forward for SceneForward {
         let (_, rescaled, condensations) = self.cache_counts();
         let s = sim.summary;
         if let Ok(mut last) = self.last.lock() {
+            let mut runs_by_level = last
+                .as_ref()
+                .map(|l| l.runs_by_level.clone())
+                .unwrap_or_default();
+            *runs_by_level.entry(s.solver.clone()).or_insert(0) += 1;
             *last = Some(RunInfo {
                 specimen: s.specimen,
                 solver: s.solver,
@@ -205,6 +214,7 @@ impl Forward for SceneForward {
                 thickness_mm: scene.specimen.thickness_mm(),
                 condensations,
                 rescaled,
+                runs_by_level,
             });
         }
         Ok(s.curve)

@@ -67,6 +67,15 @@ pub(crate) struct ProgressObserver {
 
 impl<I: State> Observe<I> for ProgressObserver {
     fn observe_iter(&mut self, state: &I, _kv: &KV) -> Result<(), Error> {
+        // Cancelled, the fit reports nothing more: under `fit: auto` candidates run side by
+        // side, and each one's iteration in flight would otherwise still report.
+        if self
+            .control
+            .cancel
+            .load(std::sync::atomic::Ordering::Relaxed)
+        {
+            return Ok(());
+        }
         let (best_cost, best_parameters) = match self.log.lock() {
             Ok(log) => log.best.as_ref().map_or((f64::NAN, BTreeMap::new()), |b| {
                 (b.cost, self.space.named(&b.u))

@@ -415,6 +415,21 @@ fn print_table(r: &Calibration) {
             peaks.join(", ")
         );
     }
+    if let Some(run) = &r.run {
+        let levels: Vec<String> = run
+            .runs_by_level
+            .iter()
+            .map(|(level, n)| format!("{n} × {level}"))
+            .collect();
+        println!(
+            "{:<30} {} particles; runs: {}; condensed {}×, rescaled for E {}×",
+            "forward model",
+            run.particles,
+            levels.join(", "),
+            run.condensations,
+            run.rescaled
+        );
+    }
     if let Some(m) = &r.modulus {
         println!("{:<30} {}", "modulus", m.note);
     }
