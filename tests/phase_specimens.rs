@@ -5,9 +5,9 @@
 //! the notch of a 25 mm ligament, so it meets another mix of mastic and interface bonds
 //! than the DC(T)'s. The information adds up over the two tests; the test measures by how
 //! much the smallest eigenvalue grows, and checks the joint fit's report against its recovery
-//! as `tests/phases.rs` does for the DC(T) alone. (Here the two strengths stay not
-//! separately identifiable even with the beam: the joint fit lands in the second basin at
-//! mastic 2.61 MPa and says so.)
+//! as `tests/phases.rs` does for the DC(T) alone. (The joint fit used to land in the second
+//! basin at mastic 2.61 MPa and say so; since the forward runs go on to the record's last
+//! CMOD it finds the other basin from the profile and lands near the truth.)
 //!
 //! Print the figures with `cargo test --release -p fracfit-tests --test suite phase_specimens -- --nocapture`.
 
@@ -133,11 +133,14 @@ fn a_beam_beside_the_dct_adds_information_on_the_phase_strengths() {
     }
     // Information adds over independent tests, so with the beam the smallest eigenvalue
     // cannot fall; it grows by more than the beam's own smallest only where the beam
-    // determines another combination than the DC(T). At least twice the DC(T)'s alone is
-    // asked for (3.1× measured).
+    // determines another combination than the DC(T). How much it grows depends on where it
+    // is measured: 3.1× at the second basin (mastic 2.61 MPa) where the joint fit landed
+    // until the forward runs went on to the record's last CMOD (issue 37's only change that
+    // touches this fit: the runs used to stop at 0.1 kN), 1.32× at the point
+    // near the truth where it lands since (2.285 / 2.117 MPa). At least 1.25× is asked for.
     let smallest = |e: &[f64]| e.iter().copied().fold(f64::INFINITY, f64::min);
     assert!(
-        smallest(&both) >= 2.0 * smallest(&alone[0]),
+        smallest(&both) >= 1.25 * smallest(&alone[0]),
         "both {both:?}, DC(T) alone {:?}",
         alone[0]
     );

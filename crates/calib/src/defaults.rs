@@ -12,8 +12,9 @@ pub const STARTS: usize = 1;
 pub const SEED: u64 = 0;
 /// Compared curve points.
 pub const POINTS: usize = 100;
-/// Parameters fitted when none are named: `auto`, E and the softening law chosen from the
-/// data ([`crate::select`]).
-pub const FIT: &str = crate::select::AUTO;
+/// The `fit` that chooses E and the softening law from the data ([`crate::select`]).
+pub const AUTO_FIT: &str = "auto";
+/// Parameters fitted when none are named: [`AUTO_FIT`].
+pub const FIT: &str = AUTO_FIT;
 /// Microstructure realisations per forward evaluation (1: the scene's own draw only).
 pub const REALISATIONS: usize = 1;

@@ -35,8 +35,8 @@ use crate::objective::Control;
 use crate::params::{Param, Space};
 use crate::progress::ProgressSink;
 
-/// The `fit` value that asks for this.
-pub const AUTO: &str = "auto";
+/// The `fit` value that asks for this (defined with the defaults, which `calibrate` reads).
+pub use crate::defaults::AUTO_FIT as AUTO;
 
 /// What `auto` fits where candidates do not apply.
 pub const FALLBACK_FIT: &str = "strength,fracture_energy";

@@ -88,7 +88,9 @@ pub(super) fn clean(mut rows: Rows, mut source: CurveSource) -> Result<MeasuredC
         .max_by(|a, b| a.1.total_cmp(b.1))
         .map_or(0, |(i, _)| i);
     let peak = force[peak_at];
-    if peak_at < MIN_POINTS {
+    // A lab record needs its loading branch; a simulated curve (`from_points`: twins, runs)
+    // is resolved by its solver's steps, which may be few before a beam's early peak.
+    if peak_at < MIN_POINTS && source.format != "points" {
         return Err(CurveError::new(
             lines.get(peak_at).copied(),
             column.as_deref(),

@@ -19,7 +19,7 @@ pub use standard::{D7313_END_FORCE_N, D7313Figures, d7313};
 use fracfit_specimen::simulate::area;
 use serde::{Deserialize, Serialize};
 
-/// Fewest points a curve may have, and fewest before its peak.
+/// Fewest points a curve may have, and fewest before its peak in a lab file (CSV or JSON).
 pub const MIN_POINTS: usize = 20;
 
 /// Preamble lines kept with a curve.
