@@ -25,7 +25,6 @@ use std::time::Instant;
 use fracfit_specimen::Scene;
 use fracfit_specimen::scene::SofteningName;
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 
 use crate::CalibError;
 use crate::calibrate::{Calibration, Calibrator, SolverConfig, started_at};
@@ -44,69 +43,7 @@ pub const FALLBACK_FIT: &str = "strength,fracture_energy";
 /// Largest relative standard error of E at which the data determine it (–).
 pub const MODULUS_DETERMINED: f64 = 0.10;
 
-/// Where a fit's E came from.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ModulusFromData {
-    /// The scene's E (GPa).
-    pub scene_gpa: f64,
-    /// E from the record's initial slope (GPa): the fit's start.
-    pub start_gpa: f64,
-    /// The record's loading-line slope (N/mm), the mean over its curves.
-    pub measured_slope_n_per_mm: f64,
-    /// The model's elastic slope at the scene's E (N/mm).
-    pub model_slope_n_per_mm: f64,
-    /// Whether E was fitted (the data determine it) in the chosen candidate.
-    pub fitted: bool,
-    /// What was done, in words.
-    pub note: String,
-}
-
-/// One candidate law's fit.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Candidate {
-    /// `linear`, `bilinear` or `exponential`.
-    pub law: String,
-    /// Fitted values by key.
-    pub parameters: BTreeMap<String, f64>,
-    /// Free parameters k.
-    pub free_parameters: usize,
-    /// RMS error, % of the measured peak.
-    pub rms_error_pct_of_peak: f64,
-    /// Σr².
-    pub cost: f64,
-    /// BIC = Σr²/σ² + k·ln n.
-    pub criterion: f64,
-    /// Its criterion minus the chosen one's.
-    pub delta: f64,
-    /// Forward runs of its fit (the chosen one's profiles are counted in the result only).
-    pub evaluations: usize,
-    /// Wall time (s).
-    pub wall_s: f64,
-    /// Whether its optimiser converged.
-    pub converged: bool,
-    /// Why it could not be fitted, if it could not (then it is not chosen).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub error: Option<String>,
-}
-
-/// The candidates and the choice.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Selection {
-    /// `BIC`.
-    pub criterion: String,
-    /// How σ² was set and the choice made.
-    pub rule: String,
-    /// Compared points n.
-    pub points: usize,
-    /// σ² used (Σr² units: squared fractions of the peak).
-    pub noise_variance: f64,
-    /// The record's own scatter, as a variance of the same units.
-    pub data_scatter_variance: f64,
-    /// Each candidate, in the order linear, bilinear, exponential.
-    pub candidates: Vec<Candidate>,
-    /// The chosen law.
-    pub chosen: String,
-}
+pub use crate::report::{Candidate, ModulusFromData, Selection};
 
 /// What an `auto` fit needs.
 #[derive(Debug)]
