@@ -2,7 +2,7 @@
 //! need the whole curve.
 
 use super::reduce::{Filter, filter, merge_hold};
-use super::{CurveError, CurveSource, MIN_POINTS, MeasuredCurve, Rows};
+use super::{CurveError, CurveSource, MIN_POINTS, MeasuredCurve, Rows, peak_at};
 
 /// A toe is compensated when the loading line meets zero force further out than this
 /// fraction of the CMOD at the peak (–); below it, the line's intercept is noise.
@@ -82,11 +82,7 @@ pub(super) fn clean(mut rows: Rows, mut source: CurveSource) -> Result<MeasuredC
     } else {
         source.filter_rows = 1;
     }
-    let peak_at = force
-        .iter()
-        .enumerate()
-        .max_by(|a, b| a.1.total_cmp(b.1))
-        .map_or(0, |(i, _)| i);
+    let peak_at = peak_at(&force);
     let peak = force[peak_at];
     // A lab record needs its loading branch; a simulated curve (`from_points`: twins, runs)
     // is resolved by its solver's steps, which may be few before a beam's early peak.
@@ -127,11 +123,7 @@ pub const LINE_WINDOW: f64 = 0.1;
 /// (on the seed's DC(T) the secant stiffness falls from 16 % of the peak on). Its slope
 /// (N/mm), the CMOD where it meets zero force, and its first point.
 pub fn loading_line(cmod: &[f64], force: &[f64], from: f64) -> Option<(f64, f64, usize)> {
-    let peak_at = force
-        .iter()
-        .enumerate()
-        .max_by(|a, b| a.1.total_cmp(b.1))
-        .map_or(0, |(i, _)| i);
+    let peak_at = peak_at(force);
     let peak = force[peak_at];
     let mut best: Option<(f64, f64, usize)> = None;
     let mut a = from;

@@ -247,11 +247,7 @@ impl MeasuredCurve {
 
     /// Index of the peak force.
     pub fn peak_index(&self) -> usize {
-        self.force_n
-            .iter()
-            .enumerate()
-            .max_by(|a, b| a.1.total_cmp(b.1))
-            .map_or(0, |(i, _)| i)
+        peak_at(&self.force_n)
     }
 
     /// Peak, final point, tail and area.
@@ -286,6 +282,16 @@ impl MeasuredCurve {
             .map(|(&c, &f)| [c, f])
             .collect()
     }
+}
+
+/// Index of the largest force (0 for none): the one search the reader, its cleaning and
+/// its filter share.
+pub(crate) fn peak_at(force: &[f64]) -> usize {
+    force
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1))
+        .map_or(0, |(i, _)| i)
 }
 
 /// Raw rows before cleaning: the file line of each (for errors), CMOD (mm), force (N), and

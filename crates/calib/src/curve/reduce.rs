@@ -15,7 +15,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{CurveSource, Rows};
+use super::{CurveSource, Rows, peak_at};
 
 /// The hold's CMOD band, as a fraction of the CMOD at the peak (–).
 pub const HOLD_CMOD_BAND: f64 = 0.002;
@@ -50,19 +50,10 @@ impl Filter {
     }
 }
 
-/// The first row index at which the peak force stands, in file order.
-fn peak_row(force: &[f64]) -> usize {
-    force
-        .iter()
-        .enumerate()
-        .max_by(|a, b| a.1.total_cmp(b.1))
-        .map_or(0, |(i, _)| i)
-}
-
 /// Merges a leading pre-load hold (file order, force already positive) into one row.
 pub(super) fn merge_hold(rows: &mut Rows, source: &mut CurveSource) {
     let n = rows.cmod.len();
-    let peak_at = peak_row(&rows.force);
+    let peak_at = peak_at(&rows.force);
     let (c0, f0) = (rows.cmod[0], rows.force[0]);
     let cmod_band = HOLD_CMOD_BAND * (rows.cmod[peak_at] - c0).abs();
     let force_band = HOLD_FORCE_BAND * rows.force[peak_at];
@@ -102,7 +93,7 @@ pub(super) fn filter(
     source: &mut CurveSource,
 ) {
     let n = cmod.len();
-    let peak_at = peak_row(force);
+    let peak_at = peak_at(force);
     let half_width = FILTER_HALF_WIDTH * cmod[peak_at];
     let stride = n.div_ceil(MAX_KEPT_POINTS).max(1);
     let half_rows = stride / 2;
