@@ -256,6 +256,10 @@ fn a_step_that_cannot_converge_is_a_typed_error_not_nan() {
             assert!(*step >= 1);
             assert!(residual_n.is_finite());
         }
+        // One iteration leaves the first step's residual in proportion to it at every cut.
+        Some(fracfit_dem::DemError::ScaleFreeFirstStep { residual_n, .. }) => {
+            assert!(residual_n.is_finite() && *residual_n > 0.0);
+        }
         other => panic!("expected NoConvergence, got {other:?}"),
     }
 }

@@ -4,7 +4,8 @@
 //!
 //! `cargo run --release -p fracfit-calib --example forward_runs [R_MM [LAW …]]`; the
 //! environment's `PAIRS="3.3,14.2;3.3,20"` sets the (strength MPa, E GPa) points and
-//! `SET='solver.level="reduced"'` adds scene overrides (`;`-separated).
+//! `SET='solver.level="reduced"'` adds scene overrides (`;`-separated); `RECORD=dct_lab_export.tsv`
+//! reads another of `examples/`' records (default `dct_synthetic_lab.tsv`).
 
 use std::collections::BTreeMap;
 use std::time::Instant;
@@ -45,7 +46,10 @@ fn main() -> Result<(), Failure> {
             .map(String::from)
             .to_vec();
     }
-    let record = std::fs::read_to_string(format!("{root}/examples/dct_synthetic_lab.tsv"))?;
+    let record = std::fs::read_to_string(format!(
+        "{root}/examples/{}",
+        std::env::var("RECORD").unwrap_or_else(|_| "dct_synthetic_lab.tsv".into())
+    ))?;
     let curve = MeasuredCurve::read(&record, &ReadOptions::default())?;
     let text = std::fs::read_to_string(format!("{root}/examples/dct_homogeneous.json"))?;
     let points = pairs()?;

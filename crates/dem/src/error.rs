@@ -52,6 +52,20 @@ pub enum DemError {
         /// Where the last try diverged: the element with the largest residual.
         element: Option<usize>,
     },
+    /// The first step failed twice with residuals in proportion to its size: with nothing
+    /// committed and every law positively homogeneous there (linear bonds, contacts at zero
+    /// gap), the step is the same problem at every size, so cutting it cannot help.
+    #[error(
+        "step 1 (CMOD {cmod_mm:.3e} mm) did not converge: its residual force ({residual_n:.3e} N) \
+         fell in proportion to the step at each cut, so no smaller first step converges; try \
+         another first increment"
+    )]
+    ScaleFreeFirstStep {
+        /// The last target CMOD tried (mm).
+        cmod_mm: f64,
+        /// Largest residual force at its last iterate (N).
+        residual_n: f64,
+    },
     /// The lazy reduced level needed more iterated variables than it may hold.
     #[error(
         "the lazy reduced level needs {variables} iterated variables, more than its limit of \

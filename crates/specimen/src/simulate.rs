@@ -126,7 +126,9 @@ fn solve_explicit(
 /// first step does not converge: the step where the pin contacts settle. At the seed's
 /// scale the first step of 0.002 mm stalled at a residual of 2.5·10⁻³ N (E 20 GPa, linear)
 /// or 11 N (16 GPa, exponential) at every cut, where 0.005 or 0.0005 mm converged; the
-/// full level it fell back to took 85 s instead of 0.6.
+/// full level it fell back to took 85 s instead of 0.6. The first step's residual falls in
+/// proportion to it there, which the driver reports after two cuts
+/// ([`DemError::ScaleFreeFirstStep`]) rather than cutting down to the smallest step.
 pub const FIRST_STEP_RETRIES: [f64; 2] = [2.5, 0.25];
 
 /// One reduced run over `condensed`, its first step retried at [`FIRST_STEP_RETRIES`] where
@@ -151,7 +153,10 @@ fn drive_reduced(
         match quasi_static::drive(&mut level, &model.elements, &tried, progress) {
             Ok(run) => return Ok((run, level.monitor.take())),
             Err(e) => match (&e.error, retries.next()) {
-                (DemError::NoConvergence { step: 1, .. }, Some(m)) => {
+                (
+                    DemError::NoConvergence { step: 1, .. } | DemError::ScaleFreeFirstStep { .. },
+                    Some(m),
+                ) => {
                     tried.initial_step_m = m * settings.initial_step_m;
                 }
                 _ => return Err(e.into()),
@@ -401,9 +406,9 @@ pub fn simulate_cached(
             // "auto" falls back to the full level where the reduced iteration fails (seen
             // with sliding pin contacts at ν = 0.1) or ends out of balance (an SE(B) whose
             // nose slips at μ = 0.05 ended 2.3 % out); asked for by name, the result stands.
-            Err(SimulateError::Solver(DemError::NoConvergence { .. }))
-                if scene.solver.level == SolverLevel::Auto =>
-            {
+            Err(SimulateError::Solver(
+                DemError::NoConvergence { .. } | DemError::ScaleFreeFirstStep { .. },
+            )) if scene.solver.level == SolverLevel::Auto => {
                 fallback = Some("the reduced level did not converge".into());
                 solve_full(scene, progress)?
             }

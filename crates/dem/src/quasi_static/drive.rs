@@ -192,6 +192,92 @@ fn steps(
 mod tests {
     use super::*;
 
+    /// A level whose every step fails with the residual `per_m`·(CMOD step) + `offset_n`.
+    struct Failing {
+        per_m: f64,
+        offset_n: f64,
+        tries: usize,
+    }
+
+    impl Level for Failing {
+        fn state_len(&self) -> usize {
+            2
+        }
+        fn unknowns(&self) -> usize {
+            2
+        }
+        fn solve_step(&mut self, input: LevelInput<'_>) -> Result<LevelOutput, StepFailure> {
+            self.tries += 1;
+            Err(StepFailure::NotConverged {
+                residual_n: self.per_m * input.control.target() + self.offset_n,
+                element: None,
+            })
+        }
+        fn set_stale(&mut self, _stale: bool) {}
+        fn factorisations(&self) -> usize {
+            0
+        }
+        fn displacement(&self, _z: &[f64], _load_n: f64) -> Option<Vec<f64>> {
+            None
+        }
+    }
+
+    fn settings() -> Settings {
+        Settings {
+            initial_step_m: 2e-6,
+            min_step_m: 1e-10,
+            max_step_m: 1e-5,
+            max_cmod_m: 1e-3,
+            stop_force_n: 1.0,
+            tolerance_n: 1e-3,
+            max_iterations: 10,
+            max_force_change: 0.1,
+            max_curve_error: 0.0,
+            max_steps: 100,
+            iteration: Default::default(),
+        }
+    }
+
+    /// The seed's DC(T) at R = 0.35 mm cut a first step whose residual fell in proportion to
+    /// it 14 times (a minimum of 60 iterations each) before its caller could retry another
+    /// first increment: the second such cut now ends the run with a typed error.
+    #[test]
+    fn regression_a_scale_free_first_step_was_cut_down_to_the_smallest_step() {
+        let mut level = Failing {
+            per_m: 4e7,
+            offset_n: 0.0,
+            tries: 0,
+        };
+        let err = drive(&mut level, &[], &settings(), &mut |_| {}).expect_err("fails");
+        assert_eq!(
+            level.tries, 2,
+            "gave up at the first cut whose residual scaled"
+        );
+        match err.error {
+            DemError::ScaleFreeFirstStep {
+                cmod_mm,
+                residual_n,
+            } => {
+                assert!((cmod_mm - 1e-3).abs() < 1e-15, "{cmod_mm}");
+                assert!((residual_n - 40.0).abs() < 1e-9, "{residual_n}");
+            }
+            e => panic!("expected a scale-free first step, got {e}"),
+        }
+        // A residual that does not scale with the step is cut down to the smallest step.
+        let mut level = Failing {
+            per_m: 4e7,
+            offset_n: 1.0,
+            tries: 0,
+        };
+        let err = drive(&mut level, &[], &settings(), &mut |_| {}).expect_err("fails");
+        assert!(
+            matches!(err.error, DemError::NoConvergence { step: 1, .. }),
+            "{}",
+            err.error
+        );
+        assert_eq!(level.tries, 15, "2 µm halved to below 0.1 nm");
+    }
+
     #[test]
     fn the_residual_tolerance_is_the_absolute_one_or_a_share_of_a_small_load() {
         assert_eq!(residual_tolerance_n(0.02, 1000.0), 0.02);

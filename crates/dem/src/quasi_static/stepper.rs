@@ -47,6 +47,11 @@ enum Mode {
 /// CMOD step cuts in a row before a step goes over to path following (a factor of 256).
 const CUTS_BEFORE_FOLLOWING: usize = 8;
 
+/// How closely two failed first steps' residuals per unit step must agree for the step to
+/// count as scale-free (–). At the seed's scale they agreed to 10⁻¹⁰ (linear softening) and
+/// 10⁻⁵ (exponential) over 14 cuts.
+const SCALE_FREE_AGREEMENT: f64 = 1e-3;
+
 /// Largest growth of the relative energy imbalance in one damaging step before it is retaken
 /// smaller (–). At 2·10⁻³ a brittle DC(T) (10 MPa, 20 J/m²) took its small snap-backs as CMOD
 /// steps, each 10⁻³ out, and ended 1.1 % out of balance.
@@ -97,6 +102,8 @@ pub(super) struct Stepper<'a> {
     /// Whether the level lets a step hold the dissipation ([`Level::follows_paths`]).
     pub(super) following_allowed: bool,
     residuals_n: Vec<Vec<f64>>,
+    /// The last failed first step: its size and residual (N).
+    first_failure: Option<(f64, f64)>,
 }
 
 impl<'a> Stepper<'a> {
@@ -124,6 +131,7 @@ impl<'a> Stepper<'a> {
             followed_steps: 0,
             following_allowed: true,
             residuals_n: Vec::new(),
+            first_failure: None,
         }
     }
 
@@ -227,6 +235,12 @@ impl<'a> Stepper<'a> {
         self.h *= 0.5;
         self.cuts += 1;
         level.set_stale(true);
+        if self.scale_free_first_step(step, residual_n) {
+            return Err(DemError::ScaleFreeFirstStep {
+                cmod_mm: 1e3 * step,
+                residual_n,
+            });
+        }
         let min_step = self.step_bounds().0;
         let cutting_long = self.h < min_step || self.cuts >= CUTS_BEFORE_FOLLOWING;
         if self.try_following(cutting_long) {
@@ -248,6 +262,21 @@ impl<'a> Stepper<'a> {
             });
         }
         Ok(())
+    }
+
+    /// Whether the first step failed at `step` as it did at its last size, residual per unit
+    /// step alike: the seed's DC(T) at R = 0.35 mm cut its first step 14 times, each try
+    /// 60 iterations, before the caller's retry at another first increment converged.
+    fn scale_free_first_step(&mut self, step: f64, residual_n: f64) -> bool {
+        if self.records.len() > 1 || self.mode != Mode::Cmod || !residual_n.is_finite() {
+            return false;
+        }
+        let per_m = residual_n / step;
+        let before = self.first_failure.replace((step, residual_n));
+        before.is_some_and(|(s, r)| {
+            let was = r / s;
+            (per_m - was).abs() <= SCALE_FREE_AGREEMENT * was.abs() && step < s
+        })
     }
 
     /// Takes a converged step, or retakes it smaller (a burst of failures, an energy account
