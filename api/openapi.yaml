@@ -220,7 +220,8 @@ components:
         scene: { $ref: '#/components/schemas/SceneRef' }
         set: { type: array, items: { type: string }, default: [], description: "Scene overrides, dotted.path=value" }
         fit: { type: array, items: { type: string, enum: [auto, strength, fracture_energy, youngs_modulus, softening_shape, relaxation_time_scale, aggregate.strength, aggregate.fracture_energy, aggregate.youngs_modulus, mastic.strength, mastic.fracture_energy, mastic.youngs_modulus, interface.strength, interface.fracture_energy, interface.youngs_modulus] }, default: [auto], description: "[auto] (alone): E from the record's initial slope and the softening law (linear, bilinear with its kink free, exponential) chosen by BIC, each candidate fitting strength, fracture energy and E; the result's selection and modulus say what was done (a fit of several scenes, a microstructure or a viscoelastic bulk fits strength and fracture energy instead, with a warning). Or global values (in a heterogeneous scene a scale on all phases, keeping their ratios; relaxation_time_scale: a factor on a viscoelastic bulk's relaxation times), or one phase's own (phase.quantity, heterogeneous scenes only; not with the global of the same quantity)" }
-        solver: { type: string, enum: [lm, nelder-mead], default: lm }
+        optimizer: { type: string, enum: [lm, nelder_mead], default: lm, description: "Levenberg–Marquardt or the Nelder–Mead simplex" }
+        solver: { type: string, enum: [lm, nelder_mead, nelder-mead], deprecated: true, description: "The old name of optimizer (the scene's solver block is the DEM's): read, and the result warns; with optimizer it must agree" }
         max_evals: { type: integer, minimum: 1, maximum: 10000, default: 150 }
         starts: { type: integer, minimum: 1, maximum: 64, default: 1 }
         seed: { type: integer, default: 0 }

@@ -1,4 +1,4 @@
-//! What a fit is asked to do: the solver, its budget and the residual options, from the
+//! What a fit is asked to do: the optimiser, its budget and the residual options, from the
 //! caller's flags or request fields, checked and defaulted ([`crate::defaults`]).
 
 use serde::{Deserialize, Serialize};
@@ -10,26 +10,39 @@ use crate::residuals::ResidualOptions;
 
 /// The optimiser.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
+#[serde(rename_all = "snake_case")]
 pub enum Method {
-    /// Nelder–Mead simplex (argmin): robust, more runs.
+    /// Nelder–Mead simplex (argmin): robust, more runs. Results written before the name was
+    /// snake_case say `nelder-mead`.
+    #[serde(alias = "nelder-mead")]
     NelderMead,
     /// Levenberg–Marquardt on a finite-difference Jacobian (our solver on argmin's traits);
-    /// the default ([`defaults::SOLVER`]).
+    /// the default ([`defaults::OPTIMIZER`]).
     #[default]
     Lm,
 }
 
 impl Method {
-    /// Parses `nelder-mead` or `lm`.
+    /// The names the optimisers are called by.
+    pub const NAMES: [&'static str; 2] = ["lm", "nelder_mead"];
+
+    /// Parses `lm` or `nelder_mead` (`nelder-mead`, the older spelling, too).
     pub fn parse(text: &str) -> Result<Self, CalibError> {
         match text.trim().to_ascii_lowercase().as_str() {
-            "nelder-mead" | "nelder_mead" | "nm" => Ok(Self::NelderMead),
+            "nelder_mead" | "nelder-mead" | "nm" => Ok(Self::NelderMead),
             "lm" | "levenberg-marquardt" | "gauss-newton" => Ok(Self::Lm),
             other => Err(CalibError::field(
-                "solver",
-                format!("unknown solver '{other}' (use nelder-mead or lm)"),
+                "optimizer",
+                format!("unknown optimizer '{other}' (use lm or nelder_mead)"),
             )),
+        }
+    }
+
+    /// The name it is called by.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Lm => "lm",
+            Self::NelderMead => "nelder_mead",
         }
     }
 }
@@ -38,7 +51,7 @@ impl Method {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SolverConfig {
-    /// `nelder-mead` or `lm`.
+    /// `lm` or `nelder_mead`.
     pub method: Method,
     /// Most forward runs, all starts together.
     pub max_evaluations: usize,
@@ -84,8 +97,8 @@ impl Default for SolverConfig {
 /// What a caller states (CLI flags, API fields), validated into a [`SolverConfig`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct FitOptions<'a> {
-    /// `lm` or `nelder-mead`.
-    pub solver: &'a str,
+    /// The optimiser: `lm` or `nelder_mead`.
+    pub optimizer: &'a str,
     /// Most forward runs (1–10000).
     pub max_evals: usize,
     /// Starts (1–64).
@@ -148,7 +161,7 @@ impl FitOptions<'_> {
         }
         time_budget(self.time_budget_s)?;
         let mut config = SolverConfig {
-            method: Method::parse(self.solver)?,
+            method: Method::parse(self.optimizer)?,
             max_evaluations: self.max_evals,
             time_budget_s: self.time_budget_s,
             starts: self.starts,

@@ -2,8 +2,8 @@
 //! the API's request fields and `api/openapi.yaml` (tested against the request type) take
 //! theirs from here.
 
-/// Solver name: Levenberg–Marquardt, as the residuals are a smooth least-squares problem.
-pub const SOLVER: &str = "lm";
+/// The optimiser: Levenberg–Marquardt, as the residuals are a smooth least-squares problem.
+pub const OPTIMIZER: &str = "lm";
 /// Most forward runs, all starts together.
 pub const MAX_EVALUATIONS: usize = 150;
 /// Starts.

@@ -41,8 +41,8 @@ pub struct BenchArgs {
     /// `"everywhere"` region at R = 1.0 mm), `heterogeneous` (case 2 at R = 0.7 mm) or
     /// `viscoelastic` (the viscoelastic DC(T) and its elastic twin, full and reduced, and
     /// case 2 with a viscoelastic mastic and interface against its elastic twin).
-    #[arg(long, value_name = "GROUP")]
-    pub only: Option<String>,
+    #[arg(long, value_enum, value_name = "GROUP")]
+    pub only: Option<crate::choices::Group>,
     /// Instead of the levels: both specimens' peak, CMOD at peak and initial slope at
     /// R = 1.0 … 0.35 mm (with `--quick`, 1.0 … 0.5 mm).
     #[arg(long, conflicts_with = "only")]
@@ -290,12 +290,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     if !(explicit_mm.is_finite() && explicit_mm >= 0.0) {
         anyhow::bail!("--explicit-cmod-mm: {explicit_mm} is not a CMOD ≥ 0 mm");
     }
-    let only = args.only.as_deref();
-    if let Some(g) = only
-        && !GROUPS.contains(&g)
-    {
-        anyhow::bail!("--only: {g:?} is not a group ({})", GROUPS.join(", "));
-    }
+    let only = args.only.map(crate::choices::Group::name);
     let wants = |g: &str| only.is_none_or(|o| o == g);
     if only == Some("fit") {
         let rows = fit_runs::sweep(if args.quick { 1.0 } else { 0.35 })?;
@@ -338,15 +333,6 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     viscoelastic::print_ratios(&rows);
     Ok(())
 }
-
-/// What `--only` takes.
-const GROUPS: [&str; 5] = [
-    "ligament",
-    "everywhere",
-    "heterogeneous",
-    "viscoelastic",
-    "fit",
-];
 
 fn print_table(rows: &[Row]) {
     println!(

@@ -10,7 +10,6 @@ use anyhow::Context;
 use clap::Args;
 use fracfit_calib::calibrate::Stage;
 use fracfit_calib::calibrate::time_budget;
-use fracfit_calib::curve::Filter;
 use fracfit_calib::defaults;
 use fracfit_calib::joint::{FitModel, specimen_mismatch};
 use fracfit_calib::replicates::ReplicateReport;
@@ -18,10 +17,11 @@ use fracfit_calib::report::{SpecimenFit, StandardFigures};
 use fracfit_calib::select::{AutoFit, Selection, plan_fit};
 use fracfit_calib::uncertainty::{Identifiability, combination};
 use fracfit_calib::{
-    Calibration, ColumnChoice, Control, FitOptions, ForceUnit, MeasuredCurve, Param, Progress,
-    ProgressSink, ReadOptions, Space, calibrate,
+    Calibration, ColumnChoice, Control, FitOptions, MeasuredCurve, Param, Progress, ProgressSink,
+    ReadOptions, Space, calibrate,
 };
 
+use crate::choices::{FilterArg, ForceUnitArg, Optimizer};
 use crate::plot::{Series, svg};
 use crate::simulate::load_scene;
 
@@ -30,9 +30,17 @@ use crate::simulate::load_scene;
 pub struct CalibrateArgs {
     /// Scene file (JSON): specimen, packing, material (the first one's values are the initial
     /// guess). Repeat it for specimens of one material (a DC(T) and an SE(B)): the fitted
-    /// parameters are shared, and the n-th `--data` was measured on the n-th scene.
-    #[arg(long, required = true)]
+    /// parameters are shared, and the n-th `--data` was measured on the n-th scene. The first
+    /// may also be given without the flag, as `simulate` takes it.
+    #[arg(
+        long = "scene",
+        value_name = "SCENE",
+        required_unless_present = "scene_first"
+    )]
     pub scene: Vec<PathBuf>,
+    /// The scene as a positional argument (before any `--scene`).
+    #[arg(value_name = "SCENE", hide = true)]
+    pub scene_first: Option<PathBuf>,
     /// Measured curve: CSV as lab machines write it, or JSON `{cmod_mm, force_n}`. Repeat
     /// it for replicate specimens of one scene: one joint fit, and each curve's own.
     #[arg(long, required = true)]
@@ -51,9 +59,12 @@ pub struct CalibrateArgs {
     /// scene (`strength_mpa@0`, `strength_mpa@1`, …); the others are shared.
     #[arg(long, value_name = "PARAMS", default_value = "")]
     pub per_scene: String,
-    /// `nelder-mead` or `lm` (Levenberg–Marquardt).
-    #[arg(long, default_value = defaults::SOLVER)]
-    pub solver: String,
+    /// The optimiser: Levenberg–Marquardt or the Nelder–Mead simplex.
+    #[arg(long, value_enum, default_value = defaults::OPTIMIZER)]
+    pub optimizer: Optimizer,
+    /// Deprecated name of `--optimizer` (`--solver` is the DEM's level in `simulate`).
+    #[arg(long, value_enum, hide = true, conflicts_with = "optimizer")]
+    pub solver: Option<Optimizer>,
     /// Most forward runs.
     #[arg(long, default_value_t = defaults::MAX_EVALUATIONS)]
     pub max_evals: usize,
@@ -74,13 +85,13 @@ pub struct CalibrateArgs {
     /// the mean of a min/max pair).
     #[arg(long, default_value = "auto")]
     pub column: String,
-    /// Force unit when the header does not state it: `N` or `kN`.
-    #[arg(long)]
-    pub force_unit: Option<String>,
+    /// Force unit when the header does not state it.
+    #[arg(long, value_enum, ignore_case = true)]
+    pub force_unit: Option<ForceUnitArg>,
     /// `auto`: a pre-load hold merged, a dense record's ripple averaged and the record
     /// thinned to at most 2000 points; `none`: every row as read.
-    #[arg(long, default_value = "auto")]
-    pub filter: String,
+    #[arg(long, value_enum, default_value = "auto")]
+    pub filter: FilterArg,
     /// Compared curve points.
     #[arg(long, default_value_t = defaults::POINTS)]
     pub points: usize,
@@ -110,25 +121,24 @@ pub fn load_curve(path: &PathBuf, options: &ReadOptions) -> anyhow::Result<Measu
 
 /// Runs the command.
 pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
-    let scenes = args
-        .scene
+    let paths: Vec<&PathBuf> = args.scene_first.iter().chain(&args.scene).collect();
+    let scenes = paths
         .iter()
         .map(|path| Ok((path.display().to_string(), load_scene(path, &args.set)?)))
         .collect::<anyhow::Result<Vec<_>>>()?;
-    let curve_scene = curve_scenes(args.scene.len(), args.data.len())?;
+    let curve_scene = curve_scenes(paths.len(), args.data.len())?;
     let scene = &scenes[0].1;
-    let force_unit = match &args.force_unit {
-        Some(u) => Some(
-            ForceUnit::parse(u)
-                .ok_or_else(|| anyhow::anyhow!("--force-unit: '{u}' is not N or kN"))?,
-        ),
-        None => None,
-    };
     let options = ReadOptions {
-        force_unit,
+        force_unit: args.force_unit.map(Into::into),
         column: ColumnChoice::parse(&args.column),
-        filter: Filter::parse(&args.filter)
-            .ok_or_else(|| anyhow::anyhow!("--filter: '{}' is not auto or none", args.filter))?,
+        filter: args.filter.into(),
+    };
+    let optimizer = match args.solver {
+        Some(o) => {
+            eprintln!("warning: --solver is deprecated for the optimiser: use --optimizer");
+            o
+        }
+        None => args.optimizer,
     };
     let measured = args
         .data
@@ -147,7 +157,7 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         &Default::default(),
     )?;
     let config = FitOptions {
-        solver: &args.solver,
+        optimizer: optimizer.method().name(),
         max_evals: args.max_evals,
         starts: args.starts,
         seed: args.seed,

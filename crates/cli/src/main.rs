@@ -4,6 +4,7 @@
 
 mod bench;
 mod calibrate;
+mod choices;
 mod healthcheck;
 mod plot;
 mod prony;

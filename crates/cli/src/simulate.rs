@@ -11,21 +11,26 @@ use fracfit_specimen::Scene;
 use fracfit_specimen::post::picture::Picture;
 use fracfit_specimen::simulate::{SimulateError, Simulation, Summary, simulate};
 
+use crate::choices::Level;
 use crate::plot::{Series, svg};
 
 /// Arguments of `simulate`.
 #[derive(Debug, Args)]
 pub struct SimulateArgs {
-    /// Scene file (JSON). Every field, unit and default is in the README.
-    pub scene: PathBuf,
+    /// Scene file (JSON); every field, unit and default is in docs/scenes.md. Also taken as
+    /// `--scene`, as `calibrate` takes it.
+    #[arg(value_name = "SCENE", required_unless_present = "scene_flag")]
+    pub scene: Option<PathBuf>,
+    /// The scene file, as a flag.
+    #[arg(long = "scene", value_name = "SCENE", conflicts_with = "scene")]
+    pub scene_flag: Option<PathBuf>,
     /// Override a field, e.g. `--set packing.radius_mm=1.0` (repeatable).
     #[arg(long = "set", value_name = "DOTTED.PATH=VALUE")]
     pub set: Vec<String>,
-    /// Solver level: `auto` (default: the cheapest exact one), `full`, `reduced`, `lazy` or
-    /// `explicit` (the dynamic reference, servo-controlled); the same as
-    /// `--set solver.level=…`.
-    #[arg(long, value_name = "LEVEL")]
-    pub solver: Option<String>,
+    /// The DEM solver level (the scene's own, `auto` unless it says otherwise, when absent);
+    /// the same as `--set solver.level=…`.
+    #[arg(long, value_enum, value_name = "LEVEL")]
+    pub solver: Option<Level>,
     /// Print the whole summary as JSON on stdout (with the curves).
     #[arg(long)]
     pub json: bool,
@@ -75,10 +80,16 @@ pub fn load_scene(path: &PathBuf, set: &[String]) -> anyhow::Result<Scene> {
 /// Runs the command.
 pub fn run(args: &SimulateArgs) -> anyhow::Result<()> {
     let mut set = args.set.clone();
-    if let Some(level) = &args.solver {
-        set.push(format!("solver.level=\"{level}\""));
+    if let Some(level) = args.solver {
+        let name = serde_json::to_string(&level.scene_level())?;
+        set.push(format!("solver.level={name}"));
     }
-    let scene = load_scene(&args.scene, &set)?;
+    let path = args
+        .scene
+        .as_ref()
+        .or(args.scene_flag.as_ref())
+        .ok_or_else(|| anyhow::anyhow!("a scene file is needed: fracfit simulate SCENE.json"))?;
+    let scene = load_scene(path, &set)?;
     let mut last_shown = -1.0;
     let mut shown_at = Instant::now();
     let quiet = args.quiet;

@@ -326,9 +326,18 @@ fn regression_a_run_too_short_to_measure_reported_a_kinetic_ratio_of_zero() {
 #[test]
 fn simulate_bad_scene_names_the_field() {
     let scene = example("dct_homogeneous.json");
+    // A level is one of the listed values (`clap::ValueEnum`), refused naming the flag.
     let out = fracfit(&["simulate", &scene, "--solver", "sideways"]);
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("solver.level"));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("'sideways'") && stderr.contains("--solver"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("auto, full, reduced, lazy, explicit"),
+        "{stderr}"
+    );
     let out = fracfit(&["simulate", &scene, "--set", "material.poisson_ratio=0.3"]);
     assert!(!out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);

@@ -189,7 +189,7 @@ fn submit(port: u16, token: &str, request: &Value) -> i64 {
 fn long_request() -> Value {
     serde_json::json!({
         "scene": "dct_homogeneous", "set": ["packing.radius_mm=1.0"],
-        "solver": "nelder-mead", "max_evals": 60,
+        "optimizer": "nelder_mead", "max_evals": 60,
     })
 }
 

@@ -142,9 +142,13 @@ pub struct CalibrationRequest {
     /// Parameters to fit.
     #[serde(default = "default_fit")]
     pub fit: Vec<String>,
-    /// `lm` or `nelder-mead`.
-    #[serde(default = "default_solver")]
-    pub solver: String,
+    /// The optimiser: `lm` or `nelder_mead`.
+    #[serde(default = "default_optimizer")]
+    pub optimizer: String,
+    /// The deprecated name of `optimizer` (the scene's `solver` is the DEM's): read, and the
+    /// result warns.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub solver: Option<String>,
     /// Most forward runs.
     #[serde(default = "default_max_evals")]
     pub max_evals: usize,
@@ -206,8 +210,8 @@ pub struct OtherSpecimen {
 fn default_fit() -> Vec<String> {
     defaults::FIT.split(',').map(str::to_string).collect()
 }
-fn default_solver() -> String {
-    defaults::SOLVER.into()
+fn default_optimizer() -> String {
+    defaults::OPTIMIZER.into()
 }
 fn default_max_evals() -> usize {
     defaults::MAX_EVALUATIONS
@@ -239,8 +243,9 @@ pub struct CalibrationPlan {
     pub config: SolverConfig,
     /// `fit: [auto]` where candidate laws apply: the worker runs them.
     pub auto: bool,
-    /// Why `auto` fell back to strength and fracture energy, if it did.
-    pub note: Option<String>,
+    /// Warnings for the result: why `auto` fell back to strength and fracture energy, if it
+    /// did; deprecated fields the request used.
+    pub notes: Vec<String>,
 }
 
 /// Most replicate curves in one calibration: each adds its own fit.
@@ -386,7 +391,7 @@ impl CalibrationRequest {
             scenes.push((name.clone(), s));
         }
         let config = FitOptions {
-            solver: &self.solver,
+            optimizer: self.optimizer()?,
             max_evals: self.max_evals,
             starts: self.starts,
             seed: self.seed,
@@ -408,7 +413,37 @@ impl CalibrationRequest {
             space,
             config,
             auto: fit.auto,
-            note: fit.note,
+            notes: fit.note.into_iter().chain(self.deprecations()).collect(),
+        })
+    }
+
+    /// The optimiser asked for: `optimizer`, or the deprecated `solver` where only it is
+    /// given; both and different is an error naming `solver`.
+    fn optimizer(&self) -> Result<&str, Problem> {
+        match self.solver.as_deref() {
+            None => Ok(&self.optimizer),
+            Some(s) if self.optimizer == defaults::OPTIMIZER || self.optimizer == s => {
+                fracfit_calib::Method::parse(s).map(|_| s).map_err(|_| {
+                    Problem::field(
+                        "solver",
+                        format!("unknown optimizer {s:?} (use lm or nelder_mead)"),
+                    )
+                })
+            }
+            Some(s) => Err(Problem::field(
+                "solver",
+                format!(
+                    "is the deprecated name of optimizer, and says {s:?} where optimizer says {:?}",
+                    self.optimizer
+                ),
+            )),
+        }
+    }
+
+    /// Warnings for deprecated fields.
+    fn deprecations(&self) -> Option<String> {
+        self.solver.as_ref().map(|_| {
+            "the request field `solver` is deprecated: name the optimiser `optimizer`".into()
         })
     }
 }

@@ -136,7 +136,7 @@ async fn cancel_a_queued_job_at_once_and_a_running_one_at_its_next_run_while_the
     // A long calibration (Nelder–Mead at R = 1 mm) takes the only worker.
     let long = json!({
         "experiment_id": id, "scene": "dct_homogeneous", "set": ["packing.radius_mm=1.0"],
-        "solver": "nelder-mead", "max_evals": 2000,
+        "optimizer": "nelder_mead", "max_evals": 2000,
     });
     let first = post_json(&app, "/v1/calibrations", long.clone()).await;
     let second = post_json(&app, "/v1/calibrations", long).await;
@@ -455,5 +455,30 @@ async fn regression_a_failed_simulation_job_had_no_curve() {
         Some(steps as usize + 1)
     );
     assert!(result["error"].as_str().is_some(), "{done}");
+    service.stop().await;
+}
+
+/// `solver` named the optimiser while a scene's `solver` block is the DEM's: the field is
+/// `optimizer` now, and a request that still says `solver` runs with a warning in its result.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_request_naming_the_optimiser_solver_runs_and_its_result_warns() {
+    let (service, app) = serve(1).await;
+    let id = upload_synthetic(&app).await;
+    let mut request = coarse_calibration(id);
+    request["solver"] = json!("nelder-mead");
+    request["max_evals"] = json!(6);
+    let r = post_json(&app, "/v1/calibrations", request).await;
+    assert_eq!(r.status, StatusCode::ACCEPTED, "{}", r.text);
+    let job = wait_for(&app, &format!("/v1/calibrations/{}", r.body["id"]), |j| {
+        j["state"] != "queued" && j["state"] != "running"
+    })
+    .await;
+    assert_eq!(job["state"], "succeeded", "{job}");
+    assert_eq!(job["result"]["config"]["method"], "nelder_mead", "{job}");
+    let warnings = job["result"]["warnings"].to_string();
+    assert!(
+        warnings.contains("`solver` is deprecated") && warnings.contains("`optimizer`"),
+        "{warnings}"
+    );
     service.stop().await;
 }

@@ -376,7 +376,7 @@ async fn dashboard_uploads_calibrates_plots_and_cancels_in_a_real_browser() {
     // Two long jobs through the API from the page; the second waits in the queue.
     let submit = r#"
         const body = JSON.stringify({experiment_id: 1, scene: "dct_homogeneous",
-            set: ["packing.radius_mm=1.0"], solver: "nelder-mead", max_evals: 3000});
+            set: ["packing.radius_mm=1.0"], optimizer: "nelder_mead", max_evals: 3000});
         const post = () => fetch("/v1/calibrations", {method: "POST",
             headers: {"content-type": "application/json",
                       "authorization": "Bearer " + localStorage.getItem("fracfit-token")},

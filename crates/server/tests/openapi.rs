@@ -21,14 +21,25 @@ fn filled<T: serde::de::DeserializeOwned + serde::Serialize>(minimal: Value) -> 
     serde_json::to_value(parsed).expect("serialises")
 }
 
-/// Same field names; the schema's `required` are exactly the fields without a default; every
-/// default the server fills in is the schema's `default`.
+/// Same field names (a `deprecated` one is read but not written back, so it must only parse);
+/// the schema's `required` are exactly the fields without a default; every default the server
+/// fills in is the schema's `default`.
 fn check_against<T: serde::de::DeserializeOwned + serde::Serialize>(name: &str, minimal: Value) {
     let s = schema(name);
     let rust = filled::<T>(minimal.clone());
     let props = s["properties"].as_object().expect("properties");
     let mut rust_keys: Vec<&String> = rust.as_object().expect("an object").keys().collect();
-    let mut doc_keys: Vec<&String> = props.keys().collect();
+    let deprecated = |k: &str| props[k]["deprecated"] == json!(true);
+    let mut doc_keys: Vec<&String> = props.keys().filter(|k| !deprecated(k)).collect();
+    for old in props.keys().filter(|k| deprecated(k)) {
+        let mut with = minimal.clone();
+        let value = props[old]["enum"][0].clone();
+        with.as_object_mut().map(|m| m.insert(old.clone(), value));
+        assert!(
+            serde_json::from_value::<T>(with).is_ok(),
+            "{name}.{old}: deprecated in the YAML, but the Rust type refuses it"
+        );
+    }
     rust_keys.sort();
     doc_keys.sort();
     assert_eq!(rust_keys, doc_keys, "{name}: fields differ");
@@ -103,9 +114,16 @@ fn the_simulation_request_schema_matches_the_rust_type() {
 #[test]
 fn every_enum_value_of_the_calibration_schema_is_accepted() {
     let props = schema("CalibrationRequest")["properties"].clone();
-    let solvers = props["solver"]["enum"].as_array().expect("solver enum");
-    assert!(!solvers.is_empty());
-    for s in solvers {
+    let optimizers = props["optimizer"]["enum"]
+        .as_array()
+        .expect("optimizer enum");
+    let names: Vec<&str> = optimizers.iter().filter_map(Value::as_str).collect();
+    assert_eq!(
+        names,
+        Method::NAMES,
+        "the optimisers by the names results use"
+    );
+    for s in props["solver"]["enum"].as_array().expect("solver enum") {
         let s = s.as_str().expect("a name");
         assert!(Method::parse(s).is_ok(), "solver {s}");
     }
@@ -125,12 +143,12 @@ fn the_library_cli_and_api_share_one_definition_of_each_fit_default() {
     use fracfit_calib::SolverConfig;
     use fracfit_calib::defaults;
     let config = SolverConfig::default();
-    assert_eq!(Method::parse(defaults::SOLVER).ok(), Some(config.method));
+    assert_eq!(Method::parse(defaults::OPTIMIZER).ok(), Some(config.method));
     assert_eq!(config.method, Method::default());
     assert_eq!(config.max_evaluations, defaults::MAX_EVALUATIONS);
     assert_eq!(config.residuals.points, defaults::POINTS);
     let api = filled::<CalibrationRequest>(json!({"experiment_id": 1, "scene": "x"}));
-    assert_eq!(api["solver"], defaults::SOLVER);
+    assert_eq!(api["optimizer"], defaults::OPTIMIZER);
     assert_eq!(api["max_evals"], defaults::MAX_EVALUATIONS);
     assert_eq!(api["fit"], json!([defaults::FIT]));
 }

@@ -45,7 +45,7 @@ async fn occupy_the_worker(app: &axum::Router) -> i64 {
     let experiment = upload_synthetic(app).await;
     let long = json!({
         "experiment_id": experiment, "scene": "dct_homogeneous", "set": ["packing.radius_mm=1.0"],
-        "solver": "nelder-mead", "max_evals": 2000,
+        "optimizer": "nelder_mead", "max_evals": 2000,
     });
     let busy = post_json(app, "/v1/calibrations", long).await;
     let busy = busy.body["id"].as_i64().expect("id");

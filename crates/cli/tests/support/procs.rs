@@ -241,6 +241,6 @@ pub fn upload_synthetic(port: u16, token: &str) -> i64 {
 pub fn long_calibration(experiment_id: i64) -> Value {
     serde_json::json!({
         "scene": "dct_homogeneous", "set": ["packing.radius_mm=1.0"],
-        "solver": "nelder-mead", "max_evals": 60, "experiment_id": experiment_id,
+        "optimizer": "nelder_mead", "max_evals": 60, "experiment_id": experiment_id,
     })
 }

@@ -92,7 +92,7 @@ pub(super) fn calibration(store: &Store, handle: &Handle, job: &Job, hold: &Hold
     };
     match run {
         Ok((mut result, model)) => {
-            result.warnings.extend(plan.note.clone());
+            result.warnings.extend(plan.notes.clone());
             result.add_run(&curves[0], model.last_run());
             if let Some(r) = result.replicates.as_mut() {
                 for (fit, (_, id)) in r.curves.iter_mut().zip(&experiments) {
