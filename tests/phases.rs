@@ -2,7 +2,8 @@
 //! interface strengths fitted from one DC(T) curve, and the identifiability report checked
 //! against the recovery: each parameter's truth lies within three half-widths of its
 //! profile-likelihood interval, and a parameter the profile determines to 5 % is recovered to
-//! 5 % (a tight interval around a wrong value fails). Case 2 at R = 1.5 mm to CMOD 0.5 mm (2.5–4 s a run), so the suite stays in its budget.
+//! 5 % (a tight interval around a wrong value fails). This twin has two basins and the fit
+//! lands in the one away from the truth: the test pins that it says so. Case 2 at R = 1.5 mm to CMOD 0.5 mm (2.5–4 s a run), so the suite stays in its budget.
 //!
 //! Print the figures with `cargo test --release -p fracfit-tests --test suite phases -- --nocapture`.
 
@@ -13,7 +14,7 @@ use fracfit_calib::{Param, SceneForward, SolverConfig, Space, calibrate};
 use fracfit_tests::{case2_coarse, report_agrees_with_recovery};
 
 #[test]
-fn mastic_and_interface_strengths_are_recovered_or_reported_as_undetermined() {
+fn mastic_and_interface_strengths_of_a_two_basin_twin_are_reported_as_undetermined() {
     let truth = case2_coarse();
     let fit = Param::parse_list("mastic.strength,interface.strength").expect("phase names");
     let measured = twin_curve(
@@ -71,4 +72,21 @@ fn mastic_and_interface_strengths_are_recovered_or_reported_as_undetermined() {
         );
     }
     report_agrees_with_recovery(&r, &truths);
+    // The branch is pinned: this twin's single start lands in the second basin (mastic
+    // 2.69 MPa), so the report must say the data do not separate the two strengths; a fit
+    // that reached the truth instead would be a change to look at, not a pass either way.
+    assert!(
+        !id.identifiable,
+        "expected the second basin: {:?}",
+        r.warnings
+    );
+    assert!(
+        r.warnings
+            .iter()
+            .any(|w| w.starts_with("not identifiable") && w.contains("second basin")),
+        "{:?}",
+        r.warnings
+    );
+    let mastic = r.parameters["mastic.strength_mpa"].value;
+    assert!((mastic / 2.69 - 1.0).abs() < 0.02, "mastic {mastic} MPa");
 }

@@ -185,3 +185,28 @@ pub fn same_steps_difference(
         })
         .fold(0.0, f64::max)
 }
+
+/// Compares `value` with the snapshot `tests/snapshots/NAME.json` by `same`, or writes it
+/// there when `FRACFIT_UPDATE_SNAPSHOTS=1` (after a change that is meant to move it; the diff
+/// of the file then shows by how much, for the commit to say why).
+pub fn snapshot(
+    name: &str,
+    value: &serde_json::Value,
+    same: impl Fn(&serde_json::Value, &serde_json::Value) -> Result<(), String>,
+) {
+    let path = format!("{}/snapshots/{name}.json", env!("CARGO_MANIFEST_DIR"));
+    if std::env::var("FRACFIT_UPDATE_SNAPSHOTS").is_ok_and(|v| v == "1") {
+        let text = serde_json::to_string_pretty(value).expect("serialises");
+        std::fs::write(&path, text + "\n").expect("snapshot written");
+        return;
+    }
+    let text = std::fs::read_to_string(&path)
+        .unwrap_or_else(|e| panic!("{path}: {e}; write it with FRACFIT_UPDATE_SNAPSHOTS=1"));
+    let stored: serde_json::Value = serde_json::from_str(&text).expect("snapshot JSON");
+    if let Err(why) = same(value, &stored) {
+        panic!(
+            "{name} differs from {path}: {why}\n(a change meant to move it: rerun with \
+             FRACFIT_UPDATE_SNAPSHOTS=1 and say why in the commit)"
+        );
+    }
+}

@@ -204,8 +204,7 @@ mod tests {
 
     #[test]
     fn the_band_factor_and_statistics_are_the_textbook_ones() {
-        // t(0.975, 3) = 3.182 (any table); sample sd of 1, 2, 3, 4 is √(5/3).
-        assert_eq!(T_975[2], 3.182);
+        // Sample sd of 1, 2, 3, 4 is √(5/3).
         let (m, s) = mean_sd(&[1.0, 2.0, 3.0, 4.0]);
         assert_eq!(m, 2.5);
         assert!((s - (5.0f64 / 3.0).sqrt()).abs() < 1e-15);
@@ -215,5 +214,54 @@ mod tests {
             vec![[0.0, 0.0], [0.15, 1.0]],
         ]);
         assert_eq!(g, [0.0, 0.1], "only where every realisation has run");
+    }
+
+    /// Γ(x) for x a positive multiple of ½, by Γ(½) = √π, Γ(1) = 1 and Γ(x + 1) = x·Γ(x).
+    fn gamma_half(x: f64) -> f64 {
+        if x == 0.5 {
+            return std::f64::consts::PI.sqrt();
+        }
+        if x == 1.0 {
+            return 1.0;
+        }
+        (x - 1.0) * gamma_half(x - 1.0)
+    }
+
+    /// P(0 < T < t) for Student's t with `nu` degrees of freedom, by Simpson's rule on its
+    /// density.
+    fn t_mass(t: f64, nu: f64) -> f64 {
+        let c = gamma_half(0.5 * (nu + 1.0))
+            / ((nu * std::f64::consts::PI).sqrt() * gamma_half(0.5 * nu));
+        let f = |x: f64| c * (1.0 + x * x / nu).powf(-0.5 * (nu + 1.0));
+        let n = 20_000;
+        let h = t / n as f64;
+        let inner: f64 = (1..n)
+            .map(|k| f(k as f64 * h) * if k % 2 == 1 { 4.0 } else { 2.0 })
+            .sum();
+        h / 3.0 * (f(0.0) + inner + f(t))
+    }
+
+    /// The table was checked only against itself (`T_975[2] == 3.182`): each entry is now
+    /// the 97.5 % quantile computed from the density, to the table's three decimals.
+    #[test]
+    fn regression_the_t_table_was_checked_against_itself() {
+        for (k, &t) in T_975.iter().enumerate() {
+            let nu = (k + 1) as f64;
+            // Bisection for P(0 < T < q) = 0.475.
+            let (mut lo, mut hi) = (0.0, 20.0);
+            for _ in 0..60 {
+                let mid = 0.5 * (lo + hi);
+                if t_mass(mid, nu) < 0.475 {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            let q = 0.5 * (lo + hi);
+            assert!(
+                (q - t).abs() <= 5e-4 + 1e-9,
+                "ν = {nu}: table {t}, computed {q:.5}"
+            );
+        }
     }
 }

@@ -214,7 +214,7 @@ impl Default for ExplicitSpec {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SolverSpec {
-    /// `"auto"`, `"full"` or `"reduced"`.
+    /// `"auto"`, `"full"`, `"reduced"`, `"lazy"` or `"explicit"` ([`SolverLevel`]).
     pub level: SolverLevel,
     /// The full level's iteration: `"secant"`, `"newton"` or `"auto"` (the condensed levels
     /// have their own).
@@ -245,7 +245,9 @@ pub struct SolverSpec {
     pub lazy_watch: f64,
     /// Lazy level: a step at whose end an element outside passes this is redone with it in.
     pub lazy_activation: f64,
-    /// Lazy level: most iterated variables (two per element) before falling back to full.
+    /// Lazy level: most iterated variables (two per element). A run that needs more ends
+    /// with `ActiveSetLimit` naming this field; nothing falls back to the full level (ask for
+    /// `"full"`, or `"auto"`, which does not choose the lazy level).
     pub lazy_max_variables: usize,
 }
 
