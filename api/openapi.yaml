@@ -48,6 +48,7 @@ paths:
         - $ref: '#/components/parameters/PageToken'
       responses:
         '200': { description: A page, content: { application/json: { schema: { type: object, properties: { items: { type: array, items: { $ref: '#/components/schemas/Experiment' } }, next_page_token: { type: [string, 'null'] } } } } } }
+        '400': { $ref: '#/components/responses/Problem' }
         '422': { $ref: '#/components/responses/Problem' }
   /v1/experiments/{id}:
     get:

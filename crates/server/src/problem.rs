@@ -62,6 +62,15 @@ impl Problem {
         p
     }
 
+    /// 400 naming a request parameter or header that is not the body's (a query parameter
+    /// the route does not take, a malformed header).
+    pub fn bad_parameter(field: impl Into<String>, message: impl Into<String>) -> Self {
+        let mut p = Self::field(field, message);
+        p.status = StatusCode::BAD_REQUEST.as_u16();
+        p.title = "Bad Request".into();
+        p
+    }
+
     /// The same problem with every field put under `prefix` (`scene.x` → `prefix.scene.x`):
     /// a part of a request checked as a whole one would be.
     pub fn under(mut self, prefix: &str) -> Self {

@@ -444,6 +444,23 @@ async fn malformed_requests_get_the_right_4xx_problem_and_change_nothing() {
             422,
             Some("page_size"),
         ),
+        // The job list's filters on the experiment list: 400, not silently ignored.
+        bad(
+            get_.clone(),
+            "/v1/experiments?state=running",
+            "application/json",
+            Vec::new(),
+            400,
+            Some("state"),
+        ),
+        bad(
+            get_.clone(),
+            "/v1/experiments?kind=calibration",
+            "application/json",
+            Vec::new(),
+            400,
+            Some("kind"),
+        ),
         bad(
             get_.clone(),
             "/v1/jobs?page_token=xyz",

@@ -4,7 +4,7 @@ use std::convert::Infallible;
 use std::time::{Duration, Instant};
 
 use axum::extract::{Path, State};
-use axum::http::{HeaderMap, StatusCode};
+use axum::http::HeaderMap;
 use axum::response::sse::{Event, KeepAlive, Sse};
 use fracfit_store::{JobKind, Store, StoreError};
 use futures_util::stream::{self, Stream};
@@ -67,13 +67,10 @@ fn last_event_id(headers: &HeaderMap) -> Result<i64, Problem> {
         .and_then(|v| v.trim().parse::<i64>().ok())
         .filter(|id| *id >= 0)
         .ok_or_else(|| {
-            let mut p = Problem::field(
+            Problem::bad_parameter(
                 "Last-Event-ID",
                 "must be the id of an event this stream sent (a non-negative integer)",
-            );
-            p.status = StatusCode::BAD_REQUEST.as_u16();
-            p.title = "Bad Request".into();
-            p
+            )
         })
 }
 

@@ -164,6 +164,16 @@ pub async fn list_experiments(
     query: Result<Query<PageQuery>, axum::extract::rejection::QueryRejection>,
 ) -> Result<Response, Problem> {
     let Query(q) = query.map_err(|e| Problem::field("query", e.body_text()))?;
+    // The job list's filters are not the experiment list's: a client that sends them
+    // means a filter this list does not apply.
+    for (name, given) in [("state", &q.state), ("kind", &q.kind)] {
+        if given.is_some() {
+            return Err(Problem::bad_parameter(
+                name,
+                "filters the job list (/v1/jobs), not the experiments",
+            ));
+        }
+    }
     let (size, before) = page(&q)?;
     let items = app.store.experiments(before, size).await?;
     let next = (items.len() as i64 == size).then(|| items.last().map(|e| e.id.to_string()));

@@ -53,34 +53,61 @@ pub fn other_specimen(id: i64, other: Value) -> Vec<u8> {
     calibration_case(id, json!({ "other_specimens": [other] }))
 }
 
-/// Sends every case and checks its problem, and that it stored nothing.
+impl Bad {
+    /// What a failure calls the case: its number, request, a body excerpt and what it expects.
+    fn label(&self, k: usize) -> String {
+        let body = String::from_utf8_lossy(&self.body);
+        let excerpt: String = body.chars().take(120).collect();
+        format!(
+            "case {k}: {} {} [{excerpt}] expecting {} naming {:?}",
+            self.method, self.uri, self.status, self.field
+        )
+    }
+}
+
+/// Sends every case and checks its problem, and that it stored nothing; every failing case
+/// is reported, each by its label.
 pub async fn refused_unchanged(service: &Service, app: &Router, cases: Vec<Bad>) {
-    for case in cases {
+    let mut failures = Vec::new();
+    for (k, case) in cases.into_iter().enumerate() {
+        let label = case.label(k);
         let before = service.state.store.table_counts().await.expect("counts");
         let r = call(
             app,
             case.method.clone(),
             &case.uri,
             case.content_type,
-            case.body,
+            case.body.clone(),
         )
         .await;
-        let label = format!("{} {}", case.method, case.uri);
-        assert_eq!(r.status, case.status, "{label}: {}", r.text);
-        assert_eq!(
-            r.headers[header::CONTENT_TYPE],
-            "application/problem+json",
-            "{label}"
-        );
-        assert_eq!(r.body["status"], case.status.as_u16(), "{label}");
-        assert!(
-            r.body["detail"].as_str().is_some_and(|d| !d.is_empty()),
-            "{label}"
-        );
-        if let Some(field) = case.field {
-            assert_eq!(r.body["errors"][0]["field"], field, "{label}: {}", r.text);
-        }
         let after = service.state.store.table_counts().await.expect("counts");
-        assert_eq!(before, after, "{label} changed the database");
+        let mut wrong = Vec::new();
+        if r.status != case.status {
+            wrong.push(format!("status {}", r.status));
+        }
+        if r.headers[header::CONTENT_TYPE] != "application/problem+json" {
+            wrong.push(format!(
+                "content type {:?}",
+                r.headers[header::CONTENT_TYPE]
+            ));
+        }
+        if r.body["status"] != case.status.as_u16() {
+            wrong.push(format!("problem status {}", r.body["status"]));
+        }
+        if !r.body["detail"].as_str().is_some_and(|d| !d.is_empty()) {
+            wrong.push("no detail".into());
+        }
+        if let Some(field) = case.field
+            && r.body["errors"][0]["field"] != field
+        {
+            wrong.push(format!("field {}", r.body["errors"][0]["field"]));
+        }
+        if before != after {
+            wrong.push("the database changed".into());
+        }
+        if !wrong.is_empty() {
+            failures.push(format!("{label}: {} ({})", wrong.join(", "), r.text));
+        }
     }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
