@@ -94,7 +94,7 @@ pub async fn refused_unchanged(service: &Service, app: &Router, cases: Vec<Bad>)
         if r.body["status"] != case.status.as_u16() {
             wrong.push(format!("problem status {}", r.body["status"]));
         }
-        if !r.body["detail"].as_str().is_some_and(|d| !d.is_empty()) {
+        if r.body["detail"].as_str().is_none_or(str::is_empty) {
             wrong.push("no detail".into());
         }
         if let Some(field) = case.field
