@@ -445,3 +445,41 @@ fn regression_a_failed_run_returned_nothing_it_computed() {
     assert_eq!(s.error, err.solver_error().map(ToString::to_string));
     assert!(err.to_string().contains("last converged step"), "{err}");
 }
+
+/// The progress figure fell ("89.9 %" then "87.7 %"): past the peak it is the share of the
+/// way from the peak down to the stop force, which falls when the force climbs back after a
+/// snap-back. A brittle DC(T), which snaps back, now reports a figure that never falls.
+#[test]
+fn regression_the_progress_figure_went_backwards() {
+    let scene = Scene::parse(
+        &example("dct_homogeneous.json"),
+        &[
+            "packing.radius_mm=1.5".into(),
+            "material.strength_mpa=10".into(),
+            "material.fracture_energy_j_m2=20".into(),
+        ],
+    )
+    .expect("scene");
+    let mut shown = Vec::new();
+    let sim = simulate(&scene, &mut |p| shown.push(p.fraction)).expect("runs");
+    assert!(shown.len() > 20, "{} reports", shown.len());
+    for w in shown.windows(2) {
+        assert!(w[1] >= w[0], "progress fell from {} to {}", w[0], w[1]);
+    }
+    // The case it guards: the force past the peak climbs back at least once, where the old
+    // figure fell.
+    let curve = &sim.summary.curve;
+    let peak_at = curve
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1[1].total_cmp(&b.1[1]))
+        .map_or(0, |(k, _)| k);
+    let climbs = curve[peak_at..]
+        .windows(2)
+        .any(|w| w[1][1] > w[0][1] + 1e-6);
+    assert!(
+        climbs,
+        "no climb after the peak: the run no longer tests the fall"
+    );
+    assert!(shown.last().is_some_and(|f| *f > 0.9), "{:?}", shown.last());
+}

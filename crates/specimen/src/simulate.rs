@@ -389,6 +389,16 @@ pub fn simulate_cached(
     cache: &mut CondensationCache,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Simulation, SimulateError> {
+    // One figure over the whole simulation: a retried first step, a growth round or a
+    // fallback to the full level starts its run again, and what was shown must not fall.
+    let mut shown = 0.0_f64;
+    let progress = &mut |p: &Progress| {
+        shown = shown.max(p.fraction);
+        progress(&Progress {
+            fraction: shown,
+            ..*p
+        });
+    };
     let start = Instant::now();
     let level = scene.level();
     let mut fallback: Option<String> = None;

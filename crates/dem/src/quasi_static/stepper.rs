@@ -104,6 +104,8 @@ pub(super) struct Stepper<'a> {
     residuals_n: Vec<Vec<f64>>,
     /// The last failed first step: its size and residual (N).
     first_failure: Option<(f64, f64)>,
+    /// The largest progress figure reported so far (–).
+    shown_fraction: f64,
 }
 
 impl<'a> Stepper<'a> {
@@ -132,6 +134,7 @@ impl<'a> Stepper<'a> {
             following_allowed: true,
             residuals_n: Vec::new(),
             first_failure: None,
+            shown_fraction: 0.0,
         }
     }
 
@@ -424,9 +427,13 @@ impl<'a> Stepper<'a> {
         } else {
             record.cmod_m / settings.max_cmod_m
         };
+        // Never lower than a figure already shown: the share of the way from the peak to the
+        // stop force falls when the force climbs back after a snap-back ("89.9 %" then
+        // "87.7 %").
+        self.shown_fraction = fraction.clamp(0.0, 1.0).max(self.shown_fraction);
         progress(&Progress {
             step: self.records.len() - 1,
-            fraction: fraction.clamp(0.0, 1.0),
+            fraction: self.shown_fraction,
             record,
         });
         (past_peak && record.force_n < settings.stop_force_n).then_some(StopReason::StopForce)
