@@ -1,5 +1,6 @@
 //! The repository's shape, checked: every test file here is compiled, and no crate's modules
-//! depend on one another in a cycle (the module graph reads bottom-up).
+//! depend on one another in a cycle, at the top level or among the submodules of any module
+//! (the module graph reads bottom-up). Sources are parsed with `syn`.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -50,41 +51,135 @@ fn every_test_file_here_is_compiled() {
     assert!(files >= 15, "only {files} test files found");
 }
 
-/// The top-level module (the first path component under `src/`) of a file.
-fn module_of(src: &Path, file: &Path) -> String {
+/// The module path of a file under `src/` (`lib.rs` and `main.rs` are the root, `a/mod.rs`
+/// and `a.rs` are `a`, `a/b.rs` is `a::b`).
+fn module_path(src: &Path, file: &Path) -> Vec<String> {
     let rel = file.strip_prefix(src).expect("under src");
-    let first = rel
+    let mut parts: Vec<String> = rel
         .components()
-        .next()
-        .map(|c| c.as_os_str().to_string_lossy().to_string())
-        .unwrap_or_default();
-    first.trim_end_matches(".rs").to_string()
+        .map(|c| {
+            c.as_os_str()
+                .to_string_lossy()
+                .trim_end_matches(".rs")
+                .to_string()
+        })
+        .collect();
+    if matches!(
+        parts.last().map(String::as_str),
+        Some("mod" | "lib" | "main")
+    ) {
+        parts.pop();
+    }
+    parts
 }
 
-/// Edges between a crate's top-level modules: `crate::x` in a file of module `m` (tests and
-/// doc comments left out: a test may reach anywhere, a link is not a dependency).
-fn module_graph(src: &Path) -> BTreeMap<String, BTreeSet<String>> {
-    let files = rust_files(src);
-    let modules: BTreeSet<String> = files.iter().map(|f| module_of(src, f)).collect();
-    let mut graph: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
-    for f in &files {
-        let m = module_of(src, f);
-        let text = std::fs::read_to_string(f).expect("source");
-        let code = text.split("#[cfg(test)]").next().unwrap_or("");
-        let deps = graph.entry(m.clone()).or_default();
-        for line in code.lines().filter(|l| !l.trim_start().starts_with("//")) {
-            for (i, _) in line.match_indices("crate::") {
-                let name: String = line[i + 7..]
-                    .chars()
-                    .take_while(|c| c.is_alphanumeric() || *c == '_')
-                    .collect();
-                if name != m && modules.contains(&name) {
-                    deps.insert(name);
-                }
-            }
+/// Every path a file names outside its `#[cfg(test)]` items: `use` trees flattened (`use
+/// crate::{a, b::c}` gives `crate::a` and `crate::b::c`) and the paths of expressions and
+/// types (`super::x::f()`).
+#[derive(Default)]
+struct Paths(Vec<Vec<String>>);
+
+fn is_test(attrs: &[syn::Attribute]) -> bool {
+    attrs.iter().any(|a| {
+        a.path().is_ident("cfg")
+            && a.parse_args::<syn::Meta>()
+                .is_ok_and(|m| m.path().is_ident("test"))
+    })
+}
+
+fn flatten(tree: &syn::UseTree, prefix: &mut Vec<String>, out: &mut Vec<Vec<String>>) {
+    match tree {
+        syn::UseTree::Path(p) => {
+            prefix.push(p.ident.to_string());
+            flatten(&p.tree, prefix, out);
+            prefix.pop();
+        }
+        syn::UseTree::Name(n) => out.push([prefix.as_slice(), &[n.ident.to_string()]].concat()),
+        syn::UseTree::Rename(r) => out.push([prefix.as_slice(), &[r.ident.to_string()]].concat()),
+        syn::UseTree::Glob(_) => out.push(prefix.clone()),
+        syn::UseTree::Group(g) => g.items.iter().for_each(|t| flatten(t, prefix, out)),
+    }
+}
+
+impl<'a> syn::visit::Visit<'a> for Paths {
+    fn visit_item(&mut self, item: &'a syn::Item) {
+        let attrs = match item {
+            syn::Item::Mod(m) => &m.attrs,
+            syn::Item::Fn(f) => &f.attrs,
+            syn::Item::Impl(i) => &i.attrs,
+            syn::Item::Use(u) => &u.attrs,
+            _ => return syn::visit::visit_item(self, item),
+        };
+        if !is_test(attrs) {
+            syn::visit::visit_item(self, item);
         }
     }
-    graph
+    fn visit_item_use(&mut self, u: &'a syn::ItemUse) {
+        flatten(&u.tree, &mut Vec::new(), &mut self.0);
+    }
+    fn visit_path(&mut self, p: &'a syn::Path) {
+        self.0
+            .push(p.segments.iter().map(|s| s.ident.to_string()).collect());
+        syn::visit::visit_path(self, p);
+    }
+}
+
+/// `path` named in module `at`, as an absolute module path if it starts at the crate, a
+/// parent, itself or a child module; none for other crates and local names.
+fn resolve(at: &[String], path: &[String], modules: &BTreeSet<Vec<String>>) -> Option<Vec<String>> {
+    let mut base: Vec<String> = at.to_vec();
+    let mut rest = path;
+    match rest.first().map(String::as_str) {
+        Some("crate") => {
+            base.clear();
+            rest = &rest[1..];
+        }
+        Some("self") => rest = &rest[1..],
+        Some("super") => {
+            while rest.first().is_some_and(|s| s == "super") {
+                base.pop()?;
+                rest = &rest[1..];
+            }
+        }
+        Some(child) if modules.contains(&[at, &[child.to_string()]].concat()) => {}
+        _ => return None,
+    }
+    let full = [base.as_slice(), rest].concat();
+    // The longest prefix that is a module is what it depends on.
+    (0..=full.len())
+        .rev()
+        .map(|n| full[..n].to_vec())
+        .find(|p| modules.contains(p))
+}
+
+/// Edges between sibling modules of a crate, by parent (the root's children are the crate's
+/// top-level modules): `a::x` names something of `a::y` or below. A parent using its children
+/// and a child using its parent's items are not edges between siblings. Tests and doc
+/// comments are left out: a test may reach anywhere, a link is not a dependency.
+fn sibling_graphs(src: &Path) -> BTreeMap<Vec<String>, BTreeMap<String, BTreeSet<String>>> {
+    let files = rust_files(src);
+    let modules: BTreeSet<Vec<String>> = files.iter().map(|f| module_path(src, f)).collect();
+    let mut graphs: BTreeMap<Vec<String>, BTreeMap<String, BTreeSet<String>>> = BTreeMap::new();
+    for f in &files {
+        let at = module_path(src, f);
+        let text = std::fs::read_to_string(f).expect("source");
+        let ast = syn::parse_file(&text).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+        let mut paths = Paths::default();
+        syn::visit::Visit::visit_file(&mut paths, &ast);
+        for path in &paths.0 {
+            let Some(target) = resolve(&at, path, &modules) else {
+                continue;
+            };
+            // The deepest common parent, and the siblings under it on each side.
+            let common = at.iter().zip(&target).take_while(|(a, b)| a == b).count();
+            let (Some(from), Some(to)) = (at.get(common), target.get(common)) else {
+                continue;
+            };
+            let graph = graphs.entry(at[..common].to_vec()).or_default();
+            graph.entry(from.clone()).or_default().insert(to.clone());
+        }
+    }
+    graphs
 }
 
 /// A cycle in the graph, if any (depth-first search with colours).
@@ -129,25 +224,63 @@ fn find_cycle(graph: &BTreeMap<String, BTreeSet<String>>) -> Option<Vec<String>>
 }
 
 #[test]
-fn no_crate_has_a_cycle_among_its_top_level_modules() {
+fn no_crate_has_a_cycle_among_sibling_modules() {
     let crates = Path::new(ROOT).join("crates");
     let mut checked = 0;
+    let mut cycles = Vec::new();
     for c in std::fs::read_dir(&crates).expect("crates").flatten() {
         let src = c.path().join("src");
         if !src.is_dir() {
             continue;
         }
-        let graph = module_graph(&src);
-        checked += 1;
-        if let Some(cycle) = find_cycle(&graph) {
-            panic!(
-                "crates/{}: modules depend on one another in a cycle: {}",
-                c.file_name().to_string_lossy(),
-                cycle.join(" → ")
-            );
+        for (parent, graph) in sibling_graphs(&src) {
+            checked += 1;
+            if let Some(cycle) = find_cycle(&graph) {
+                cycles.push(format!(
+                    "crates/{} {}: modules depend on one another in a cycle: {}",
+                    c.file_name().to_string_lossy(),
+                    if parent.is_empty() {
+                        "(top level)".to_string()
+                    } else {
+                        parent.join("::")
+                    },
+                    cycle.join(" → ")
+                ));
+            }
         }
     }
-    assert!(checked >= 6, "only {checked} crates checked");
+    assert!(checked >= 12, "only {checked} module levels checked");
+    assert!(cycles.is_empty(), "{}", cycles.join("\n"));
+}
+
+/// The first graph matched only `crate::x`: a cycle through `super::` or `use crate::{…}`
+/// (`quasi_static::drive` and `stepper` imported each other) went unseen. A crate written to
+/// disk with such cycles is found at both levels.
+#[test]
+fn regression_the_module_graph_missed_super_and_grouped_imports() {
+    let dir = std::env::temp_dir().join(format!("fracfit-arch-{}", std::process::id()));
+    let src = dir.join("src");
+    std::fs::create_dir_all(src.join("q")).expect("dirs");
+    let write = |p: &str, t: &str| std::fs::write(src.join(p), t).expect("write");
+    write("lib.rs", "mod a;\nmod b;\nmod q;\n");
+    write("a.rs", "use crate::{b::{self, f}};\npub fn g() { f() }\n");
+    write(
+        "b.rs",
+        "pub fn f() { super::a::g() }\n#[cfg(test)]\nmod t { use crate::q::x; }\n",
+    );
+    write("q/mod.rs", "mod x;\nmod y;\npub use x::X;\n");
+    write("q/x.rs", "use super::y::Y;\npub struct X(Y);\n");
+    write("q/y.rs", "pub struct Y(Box<super::x::X>);\n");
+    let graphs = sibling_graphs(&src);
+    std::fs::remove_dir_all(&dir).ok();
+    let top = &graphs[&Vec::<String>::new()];
+    assert!(find_cycle(top).is_some(), "{top:?}");
+    assert!(
+        !top.get("b").is_some_and(|d| d.contains("q")),
+        "a test module is no dependency"
+    );
+    let q = &graphs[&vec!["q".to_string()]];
+    assert!(find_cycle(q).is_some(), "{q:?}");
 }
 
 #[test]

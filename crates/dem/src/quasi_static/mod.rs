@@ -15,17 +15,16 @@
 mod drive;
 mod full;
 pub mod iteration;
+mod level;
 mod newton;
 pub mod path_following;
 mod stepper;
 pub mod system;
 
-pub use drive::{
-    Level, LevelInput, LevelOutput, RELATIVE_TOLERANCE, drive, residual_tolerance_n, run,
-    run_viscoelastic,
-};
+pub use drive::{drive, run, run_viscoelastic};
 pub use full::FullLevel;
 pub(crate) use full::time_step_s;
+pub use level::{Level, LevelInput, LevelOutput, RELATIVE_TOLERANCE, residual_tolerance_n};
 pub use path_following::{Control, SnapBack};
 
 use crate::DOFS_PER_PARTICLE;

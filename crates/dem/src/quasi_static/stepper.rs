@@ -2,7 +2,7 @@
 //! step size and whether CMOD control or path following holds the step; each stage of a
 //! step (its control, a cut, the checks that retake it, its commit) is one method.
 
-use super::drive::{Level, LevelInput, LevelOutput};
+use super::level::{Level, LevelInput, LevelOutput};
 use super::path_following::{self, Control};
 use super::{Failure, Progress, Record, Run, Settings, StopReason};
 use crate::element::{Element, ElementState};
