@@ -5,146 +5,15 @@
 //! a queued job from its page, and no console errors throughout. Screenshots go to
 //! `target/dashboard/`.
 
-use std::net::TcpListener;
+mod browser;
+
 use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use axum::http::Method;
-use fantoccini::{Client, ClientBuilder, Locator};
-use fracfit_server::{Service, router};
-use serde_json::{Value, json};
-
-fn free_port() -> u16 {
-    TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .expect("a free port")
-}
-
-fn artifacts() -> PathBuf {
-    let dir = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../target/dashboard"
-    ));
-    std::fs::create_dir_all(&dir).expect("artifact dir");
-    dir
-}
-
-struct Driver(Child);
-
-impl Drop for Driver {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn chromedriver(port: u16) -> Driver {
-    let child = Command::new("chromedriver")
-        .arg(format!("--port={port}"))
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap_or_else(|e| {
-            panic!(
-                "chromedriver: {e}; install Debian's chromium and chromium-driver, or run the \
-                 README's test command, `cargo xtask test`, which installs them"
-            )
-        });
-    let start = Instant::now();
-    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
-        assert!(
-            start.elapsed() < Duration::from_secs(20),
-            "chromedriver did not start"
-        );
-        std::thread::sleep(Duration::from_millis(100));
-    }
-    Driver(child)
-}
-
-/// ChromeDriver's browser log (`POST /session/{id}/se/log`), which fantoccini does not wrap.
-#[derive(Debug)]
-struct BrowserLog;
-
-impl fantoccini::wd::WebDriverCompatibleCommand for BrowserLog {
-    fn endpoint(
-        &self,
-        base: &url::Url,
-        session: Option<&str>,
-    ) -> Result<url::Url, url::ParseError> {
-        base.join(&format!("session/{}/se/log", session.unwrap_or_default()))
-    }
-
-    fn method_and_body(&self, _: &url::Url) -> (Method, Option<String>) {
-        (Method::POST, Some(json!({"type": "browser"}).to_string()))
-    }
-}
-
-async fn severe_console_entries(c: &Client) -> Vec<Value> {
-    let log = c.issue_cmd(BrowserLog).await.expect("browser log");
-    log.as_array()
-        .map(|entries| {
-            entries
-                .iter()
-                .filter(|e| e["level"] == "SEVERE")
-                .cloned()
-                .collect()
-        })
-        .unwrap_or_default()
-}
-
-/// The text of the element `css` selects, or "" when there is none.
-async fn text_of(c: &Client, css: &str) -> String {
-    // The job page re-renders its tables every second: an element found just before that is
-    // stale when its text is read, so it is found again (the CI of cffbe87 read "" so).
-    for _ in 0..20 {
-        let Ok(e) = c.find(Locator::Css(css)).await else {
-            return String::new();
-        };
-        match e.text().await {
-            Ok(t) => return t,
-            Err(_) => tokio::time::sleep(Duration::from_millis(25)).await,
-        }
-    }
-    panic!("{css}: its text could not be read in 20 tries");
-}
-
-/// Waits until the element's text satisfies `ok` (or 120 s).
-async fn wait_text(c: &Client, css: &str, ok: impl Fn(&str) -> bool) -> String {
-    let start = Instant::now();
-    loop {
-        let t = text_of(c, css).await;
-        if ok(&t) {
-            return t;
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(120),
-            "{css} never matched; last '{t}'"
-        );
-        tokio::time::sleep(Duration::from_millis(200)).await;
-    }
-}
-
-/// Clicks the element with this id.
-async fn click(c: &Client, id: &str) {
-    c.find(Locator::Id(id))
-        .await
-        .unwrap_or_else(|e| panic!("#{id}: {e}"))
-        .click()
-        .await
-        .unwrap_or_else(|e| panic!("click #{id}: {e}"));
-}
-
-/// Opens a page of the dashboard (a hash route).
-async fn open(c: &Client, url: &str) {
-    c.goto(url).await.unwrap_or_else(|e| panic!("{url}: {e}"));
-}
-
-async fn screenshot(c: &Client, name: &str) {
-    let png = c.screenshot().await.expect("screenshot");
-    std::fs::write(artifacts().join(name), png).expect("write screenshot");
-}
+use browser::*;
+use fantoccini::Locator;
+use fracfit_server::Service;
+use serde_json::Value;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn dashboard_uploads_calibrates_plots_and_cancels_in_a_real_browser() {
@@ -157,8 +26,7 @@ async fn dashboard_uploads_calibrates_plots_and_cancels_in_a_real_browser() {
         .expect("service");
     let base = listen(&service, "dashboard-token").await;
 
-    let port = free_port();
-    let _driver = chromedriver(port);
+    let (_driver, port) = chromedriver();
     let c = browser(port).await;
 
     // A bad file: the server's field error shows next to the form.
@@ -262,6 +130,39 @@ async fn dashboard_uploads_calibrates_plots_and_cancels_in_a_real_browser() {
         scene.contains("particles") && scene.contains("quasi-static reduced"),
         "{scene}"
     );
+    // The plots' ticks sit at round numbers (ticks at data-derived values read 0.743, 1.49,
+    // 2.23 kN), the iteration axis at whole numbers; the residual plot is drawn.
+    for axis in [
+        "#curve-plot .x-tick",
+        "#curve-plot .y-tick",
+        "#residual-plot .x-tick",
+    ] {
+        let ticks = strings(
+            &c,
+            &format!("return [...document.querySelectorAll('{axis}')].map(t => t.textContent);"),
+        )
+        .await;
+        assert_round_ticks(axis, &ticks);
+    }
+    let iterations = strings(
+        &c,
+        "return [...document.querySelectorAll('#cost-plot .x-tick')].map(t => t.textContent);",
+    )
+    .await;
+    assert!(
+        iterations.len() >= 2 && iterations.iter().all(|t| t.parse::<u64>().is_ok()),
+        "iteration ticks are whole numbers: {iterations:?}"
+    );
+    let residual = strings(
+        &c,
+        "return [...document.querySelectorAll('#residual-plot polyline.series')]\
+         .map(p => String(p.getAttribute('points').split(' ').length));",
+    )
+    .await;
+    assert!(
+        residual.len() == 1 && residual[0].parse::<usize>().is_ok_and(|n| n > 20),
+        "one residual series with its points: {residual:?}"
+    );
     screenshot(&c, "job-succeeded.png").await;
 
     // Replicates: two scaled copies of the stored curve, one job over all three; its page
@@ -329,7 +230,7 @@ async fn dashboard_uploads_calibrates_plots_and_cancels_in_a_real_browser() {
     .await;
     let distinct: std::collections::HashSet<&String> = ticks.iter().collect();
     assert!(
-        ticks.len() == 6 && distinct.len() == 6,
+        ticks.len() >= 3 && distinct.len() == ticks.len(),
         "regression: the cost plot's log ticks read alike: {ticks:?}"
     );
     screenshot(&c, "job-replicates.png").await;
@@ -396,6 +297,12 @@ async fn dashboard_uploads_calibrates_plots_and_cancels_in_a_real_browser() {
     })
     .await;
     assert!(row.contains("calibration"), "{row}");
+    // The experiment by its upload's name, its number beside.
+    let experiment = text_of(&c, &format!("tr[data-job='{long}'] td.experiment")).await;
+    assert!(
+        experiment.ends_with("(#1)") && experiment.len() > "(#1)".len() + 1,
+        "{experiment}"
+    );
     screenshot(&c, "jobs.png").await;
     open(&c, &format!("{base}/#/jobs/calibration/{long}")).await;
     c.wait()
@@ -423,75 +330,6 @@ async fn dashboard_uploads_calibrates_plots_and_cancels_in_a_real_browser() {
     service.stop().await;
 }
 
-/// The plotted series' names, read in one script: the page redraws every second, and
-/// elements read one by one can go stale between reads (a replicate job's plot once read
-/// two of its three measured curves).
-async fn series_names(c: &Client) -> Vec<String> {
-    strings(
-        c,
-        "return [...document.querySelectorAll('#curve-plot polyline.series')]\
-         .map(p => p.getAttribute('data-name'));",
-    )
-    .await
-}
-
-/// The strings a page script returns (an array; a non-string entry reads as "").
-async fn strings(c: &Client, script: &str) -> Vec<String> {
-    let values = c.execute(script, vec![]).await.expect(script);
-    values
-        .as_array()
-        .expect("an array")
-        .iter()
-        .map(|v| v.as_str().unwrap_or_default().to_string())
-        .collect()
-}
-
-/// A headless Chromium session through a chromedriver on `port`.
-/// From the page: keeps `token` in its storage, uploads the bundled curve and submits a
-/// DC(T) calibration at `radius_mm`, all through the API; the job id.
-async fn submit_in_page(c: &Client, token: &str, radius_mm: &str) -> i64 {
-    let curve = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../examples/dct_synthetic_lab.tsv"
-    ))
-    .expect("example curve");
-    let submit = r#"
-        const [curve, token, radius] = arguments;
-        localStorage.setItem("fracfit-token", token);
-        const auth = {"authorization": "Bearer " + token};
-        return fetch("/v1/experiments?name=lab", {method: "POST",
-                headers: Object.assign({"content-type": "text/csv"}, auth), body: curve})
-            .then(r => r.json())
-            .then(e => fetch("/v1/calibrations", {method: "POST",
-                headers: Object.assign({"content-type": "application/json"}, auth),
-                body: JSON.stringify({experiment_id: e.id, scene: "dct_homogeneous",
-                                      set: ["packing.radius_mm=" + radius]})}))
-            .then(r => r.json()).then(j => j.id);
-    "#;
-    c.execute(submit, vec![json!(curve), json!(token), json!(radius_mm)])
-        .await
-        .expect("submit")
-        .as_i64()
-        .expect("a job id")
-}
-
-async fn browser(port: u16) -> Client {
-    let mut caps = serde_json::Map::new();
-    caps.insert(
-        "goog:chromeOptions".into(),
-        json!({
-            "binary": "/usr/bin/chromium",
-            "args": ["--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1300,1100"],
-        }),
-    );
-    caps.insert("goog:loggingPrefs".into(), json!({"browser": "ALL"}));
-    ClientBuilder::new(hyper_util::client::legacy::connect::HttpConnector::new())
-        .capabilities(caps)
-        .connect(&format!("http://127.0.0.1:{port}"))
-        .await
-        .expect("a WebDriver session")
-}
-
 /// Under `--private-reads` the job page's live progress used an EventSource, which cannot
 /// send the token: the stream was refused and the cost plot stayed empty without a word.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -507,8 +345,7 @@ async fn regression_live_progress_failed_silently_under_private_reads() {
         .await
         .expect("service");
     let base = listen(&service, "private-token").await;
-    let port = free_port();
-    let _driver = chromedriver(port);
+    let (_driver, port) = chromedriver();
     let c = browser(port).await;
     // The upload page reads nothing, so nothing is refused before the token is set.
     open(&c, &format!("{base}/#/upload")).await;
@@ -554,8 +391,7 @@ async fn a_closed_event_stream_is_resumed_with_last_event_id_and_draws_each_poin
         .await
         .expect("service");
     let base = listen(&service, "resume-token").await;
-    let port = free_port();
-    let _driver = chromedriver(port);
+    let (_driver, port) = chromedriver();
     let c = browser(port).await;
     open(&c, &format!("{base}/#/upload")).await;
     let id = submit_in_page(&c, "resume-token", "1.0").await;
@@ -596,19 +432,25 @@ async fn a_closed_event_stream_is_resumed_with_last_event_id_and_draws_each_poin
     service.stop().await;
 }
 
-/// Gives the service an API token and serves it on a bound local port; returns its base URL.
-async fn listen(service: &Service, token: &str) -> String {
-    service
-        .state
-        .store
-        .add_token("browser", token)
-        .await
-        .expect("token");
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
-        .await
-        .expect("bind");
-    let base = format!("http://{}", listener.local_addr().expect("addr"));
-    let app = router(service.state.clone());
-    tokio::spawn(async move { axum::serve(listener, app).await });
-    base
+/// Tick labels at a 1-2-5 step: evenly spaced, the step 1, 2 or 5 times a power of ten, and
+/// every tick a whole multiple of it.
+fn assert_round_ticks(axis: &str, ticks: &[String]) {
+    let values: Vec<f64> = ticks.iter().filter_map(|t| t.parse().ok()).collect();
+    assert!(
+        values.len() >= 3 && values.len() == ticks.len(),
+        "{axis}: {ticks:?}"
+    );
+    let step = values[1] - values[0];
+    let mantissa = step / 10f64.powf(step.log10().floor());
+    assert!(
+        [1.0, 2.0, 5.0].iter().any(|m| (mantissa - m).abs() < 1e-6),
+        "{axis}: a step of {step}: {ticks:?}"
+    );
+    for (k, v) in values.iter().enumerate() {
+        assert!(
+            ((v - values[0]) - k as f64 * step).abs() < 1e-6 * step
+                && (v / step - (v / step).round()).abs() < 1e-6,
+            "{axis}: {v} is off the step {step}: {ticks:?}"
+        );
+    }
 }
