@@ -11,7 +11,6 @@ mod convergence;
 mod fit_runs;
 mod viscoelastic;
 
-use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use anyhow::Context;
@@ -19,6 +18,8 @@ use clap::Args;
 use fracfit_specimen::Scene;
 use fracfit_specimen::simulate::{Summary, curve_difference_pct, simulate};
 use serde::Serialize;
+
+use crate::plot::{Point, scatter_svg};
 
 /// Arguments of `bench`.
 #[derive(Debug, Args)]
@@ -452,71 +453,26 @@ fn area(curve: &[[f64; 2]]) -> f64 {
 
 /// Solve time (log scale) against RMS curve error, one labelled point per row.
 fn scatter(rows: &[Row]) -> String {
-    let (w, h, left, bottom, top) = (640.0, 400.0, 70.0, 50.0, 30.0);
-    let t_min = rows
+    let points: Vec<Point<'_>> = rows
         .iter()
-        .map(|r| r.solve_s)
-        .fold(f64::INFINITY, f64::min)
-        .max(1e-4);
-    let t_max = rows
-        .iter()
-        .map(|r| r.solve_s)
-        .fold(0.0, f64::max)
-        .max(t_min * 10.0);
-    let e_max = rows
-        .iter()
-        .map(|r| r.curve_rms_err_pct)
-        .fold(0.0, f64::max)
-        .max(0.01);
-    let (l0, l1) = (t_min.log10().floor(), t_max.log10().ceil());
-    let px = |t: f64| left + (w - left - 20.0) * (t.max(1e-9).log10() - l0) / (l1 - l0);
-    let py = |e: f64| h - bottom - (h - bottom - top) * e / (1.2 * e_max);
-    let mut out = format!(
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" font-family="sans-serif" font-size="12">
-<rect width="100%" height="100%" fill="white"/>
-<text x="{}" y="20" text-anchor="middle" font-size="14">fracfit bench: solve time against curve error (reference: the table's)</text>
-<line x1="{left}" y1="{}" x2="{}" y2="{}" stroke="black"/>
-<line x1="{left}" y1="{top}" x2="{left}" y2="{}" stroke="black"/>
-<text x="{}" y="{}" text-anchor="middle">solve time (s, log scale)</text>
-<text transform="translate(16,{}) rotate(-90)" text-anchor="middle">RMS curve error (% of peak)</text>
-"#,
-        w / 2.0,
-        h - bottom,
-        w - 20.0,
-        h - bottom,
-        h - bottom,
-        w / 2.0,
-        h - 12.0,
-        h / 2.0
-    );
-    let mut d = l0;
-    while d <= l1 {
-        let t = 10f64.powf(d);
-        let _ = writeln!(
-            out,
-            r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{t}</text>"#,
-            px(t),
-            h - bottom + 16.0
-        );
-        d += 1.0;
-    }
-    for r in rows {
-        let colour = match r.level.as_str() {
-            l if l.contains("reduced") => "#c0392b",
-            "explicit" => "#27ae60",
-            _ => "#2471a3",
-        };
-        let _ = writeln!(
-            out,
-            r#"<circle cx="{:.1}" cy="{:.1}" r="5" fill="{colour}"/><text x="{:.1}" y="{:.1}">{} R={} mm</text>"#,
-            px(r.solve_s),
-            py(r.curve_rms_err_pct),
-            px(r.solve_s) + 8.0,
-            py(r.curve_rms_err_pct) - 6.0,
-            r.level.trim_start_matches("quasi-static "),
-            r.radius_mm
-        );
-    }
-    out.push_str("</svg>\n");
-    out
+        .map(|r| Point {
+            x: r.solve_s,
+            y: r.curve_rms_err_pct,
+            label: format!(
+                "{} R={} mm",
+                r.level.trim_start_matches("quasi-static "),
+                r.radius_mm
+            ),
+            colour: match r.level.as_str() {
+                l if l.contains("reduced") => "#c0392b",
+                "explicit" => "#27ae60",
+                _ => "#2471a3",
+            },
+        })
+        .collect();
+    scatter_svg(
+        "fracfit bench: solve time against curve error (reference: the table's)",
+        ("solve time (s, log scale)", "RMS curve error (% of peak)"),
+        &points,
+    )
 }

@@ -1,4 +1,6 @@
-//! A small dependency-free SVG line plot: force (kN) against CMOD or displacement (mm).
+//! The CLI's SVG plots, dependency-free, one module for all of them: force (kN) against CMOD
+//! or displacement (mm) as lines ([`svg`]), and labelled points on a log x axis
+//! ([`scatter_svg`], the bench's speed against error). Ticks follow the 1-2-5 rule.
 
 use std::fmt::Write;
 
@@ -126,6 +128,100 @@ pub fn svg(title: &str, x_label: &str, series: &[Series<'_>]) -> String {
     out
 }
 
+/// One labelled point of a scatter plot.
+#[derive(Debug, Clone)]
+pub struct Point<'a> {
+    /// x (> 0: the axis is logarithmic).
+    pub x: f64,
+    /// y (≥ 0).
+    pub y: f64,
+    /// Label beside the point.
+    pub label: String,
+    /// Fill colour.
+    pub colour: &'a str,
+}
+
+/// Labelled points as an SVG document: x on a log axis (a tick per decade), y linear from 0.
+pub fn scatter_svg(title: &str, (x_label, y_label): (&str, &str), points: &[Point<'_>]) -> String {
+    let (w, h, left, right, bottom, top) = (640.0, 400.0, 70.0, 20.0, 50.0, 30.0);
+    let x_min = points
+        .iter()
+        .map(|p| p.x)
+        .fold(f64::INFINITY, f64::min)
+        .max(1e-4);
+    let x_max = points
+        .iter()
+        .map(|p| p.x)
+        .fold(0.0, f64::max)
+        .max(x_min * 10.0);
+    let y_max = points.iter().map(|p| p.y).fold(0.0, f64::max).max(0.01);
+    let (l0, l1) = (x_min.log10().floor(), x_max.log10().ceil());
+    let ys = tick_step(y_max);
+    let y_top = (y_max / ys).ceil() * ys;
+    let px = |x: f64| left + (w - left - right) * (x.max(1e-9).log10() - l0) / (l1 - l0);
+    let py = |y: f64| h - bottom - (h - bottom - top) * y / y_top;
+    let mut out = format!(
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" font-family="sans-serif" font-size="12">
+<rect width="100%" height="100%" fill="white"/>
+<text x="{}" y="20" text-anchor="middle" font-size="14">{}</text>
+<line x1="{left}" y1="{}" x2="{}" y2="{}" stroke="black"/>
+<line x1="{left}" y1="{top}" x2="{left}" y2="{}" stroke="black"/>
+<text x="{}" y="{}" text-anchor="middle">{}</text>
+<text transform="translate(16,{}) rotate(-90)" text-anchor="middle">{}</text>
+"#,
+        w / 2.0,
+        escape(title),
+        h - bottom,
+        w - right,
+        h - bottom,
+        h - bottom,
+        w / 2.0,
+        h - 12.0,
+        escape(x_label),
+        h / 2.0,
+        escape(y_label)
+    );
+    let mut d = l0;
+    while d <= l1 {
+        let x = 10f64.powf(d);
+        let _ = writeln!(
+            out,
+            r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{}</text>"#,
+            px(x),
+            h - bottom + 16.0,
+            trim(x)
+        );
+        d += 1.0;
+    }
+    let mut k = 0.0;
+    while k <= y_top + 1e-12 {
+        let _ = writeln!(
+            out,
+            r##"<line x1="{left}" y1="{0:.1}" x2="{1:.1}" y2="{0:.1}" stroke="#ddd"/><text x="{2:.1}" y="{3:.1}" text-anchor="end">{4}</text>"##,
+            py(k),
+            w - right,
+            left - 6.0,
+            py(k) + 4.0,
+            trim(k)
+        );
+        k += ys;
+    }
+    for p in points {
+        let _ = writeln!(
+            out,
+            r#"<circle cx="{:.1}" cy="{:.1}" r="5" fill="{}"/><text x="{:.1}" y="{:.1}">{}</text>"#,
+            px(p.x),
+            py(p.y),
+            p.colour,
+            px(p.x) + 8.0,
+            py(p.y) - 6.0,
+            escape(&p.label)
+        );
+    }
+    out.push_str("</svg>\n");
+    out
+}
+
 fn trim(v: f64) -> String {
     let s = format!("{v:.4}");
     s.trim_end_matches('0').trim_end_matches('.').to_string()
@@ -176,5 +272,30 @@ mod tests {
         assert!(text.contains("mix &lt;A&gt; &amp; &quot;B&quot;"), "{text}");
         assert!(text.contains("lab&apos;s &lt;file&gt;.csv"), "{text}");
         assert!(!text.contains("<A>") && !text.contains("<file>"));
+    }
+
+    #[test]
+    fn a_scatter_has_a_point_and_a_label_each_and_escapes_them() {
+        let points = [
+            Point {
+                x: 0.5,
+                y: 1.2,
+                label: "full R=1 mm".into(),
+                colour: "#2471a3",
+            },
+            Point {
+                x: 30.0,
+                y: 0.1,
+                label: "reduced <fine>".into(),
+                colour: "#c0392b",
+            },
+        ];
+        let text = super::scatter_svg("speed & error", ("time (s)", "error (%)"), &points);
+        assert_eq!(text.matches("<circle").count(), 2);
+        assert!(text.contains("speed &amp; error") && text.contains("reduced &lt;fine&gt;"));
+        // Decades 0.1 … 100 on x; y ticks at a 1-2-5 step up to 1.4.
+        for tick in [">0.1<", ">1<", ">10<", ">100<", ">0.2<", ">1.2<"] {
+            assert!(text.contains(tick), "{tick}");
+        }
     }
 }
