@@ -463,7 +463,7 @@ fn dct_elastic_compliance_matches_a_continuum_model() {
     let mm = |v: f64| 1e-3 * v;
     let disk = Disk {
         radius_m: mm(0.5 * g.diameter_mm),
-        centre_x_m: mm(g.w_mm - 0.5 * g.diameter_mm),
+        centre_x_m: mm(g.load_line_to_back_mm - 0.5 * g.diameter_mm),
         face_x_m: -mm(g.load_line_to_face_mm),
         notch_m: mm(g.notch_length_mm),
         hole_r_m: mm(0.5 * g.hole_diameter_mm),

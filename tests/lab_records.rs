@@ -24,7 +24,7 @@ pub fn truth_curve(e_gpa: f64, bilinear: bool) -> Vec<[f64; 2]> {
         softening,
         "material.softening_kink.opening_ratio=0.3",
         "material.softening_kink.force_ratio=0.35",
-        "loading.stop_force_kn=0.05",
+        "loading.stop_force_n=50",
         "solver.max_step_mm=0.005",
     ];
     let scene = example_scene("dct_homogeneous.json", &set);

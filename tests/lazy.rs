@@ -69,7 +69,10 @@ fn lazy_redoes_a_step_when_an_element_outside_passes_the_activation_threshold() 
         "solver.max_step_mm=0.005",
     ];
     let mut eager = set.to_vec();
-    eager.extend(["solver.lazy_watch=0.9", "solver.lazy_activation=0.9"]);
+    eager.extend([
+        "solver.lazy_watch_of_strength=0.9",
+        "solver.lazy_activation_of_strength=0.9",
+    ]);
     let full = run("dct_homogeneous.json", "full", &set)
         .expect("full")
         .summary;
@@ -111,13 +114,22 @@ fn a_lazy_set_past_its_limit_is_an_error_naming_the_field() {
 #[test]
 fn bad_lazy_thresholds_name_their_field() {
     for (set, field) in [
-        ("solver.lazy_watch=1.2", "solver.lazy_watch"),
-        ("solver.lazy_activation=0", "solver.lazy_activation"),
-        ("solver.lazy_watch=0.9", "solver.lazy_watch"),
+        (
+            "solver.lazy_watch_of_strength=1.2",
+            "solver.lazy_watch_of_strength",
+        ),
+        (
+            "solver.lazy_activation_of_strength=0",
+            "solver.lazy_activation_of_strength",
+        ),
+        (
+            "solver.lazy_watch_of_strength=0.9",
+            "solver.lazy_watch_of_strength",
+        ),
     ] {
         let mut all = vec![set.to_string()];
-        if field == "solver.lazy_watch" && set.ends_with("0.9") {
-            all.push("solver.lazy_activation=0.8".into());
+        if field == "solver.lazy_watch_of_strength" && set.ends_with("0.9") {
+            all.push("solver.lazy_activation_of_strength=0.8".into());
         }
         let err = Scene::parse(&example("dct_homogeneous.json"), &all).expect_err(set);
         assert_eq!(err.field_name(), field, "{set}: {err}");

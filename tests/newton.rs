@@ -32,7 +32,7 @@ fn newton_residuals_fall_quadratically_on_a_softening_step() {
             "loading.max_cmod_mm=0.3",
             "solver.level=full",
             "solver.iteration=newton",
-            "solver.tolerance=1e-9",
+            "solver.tolerance_of_strength=1e-9",
         ],
     );
     let model = build(&scene).expect("model");

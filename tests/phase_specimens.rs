@@ -30,7 +30,7 @@ fn beam(case2: &Scene) -> Scene {
         &[
             "packing.radius_mm=1.2",
             "loading.max_cmod_mm=0.3",
-            "solver.tolerance=1e-3",
+            "solver.tolerance_of_strength=1e-3",
         ],
     );
     s.material = case2.material.clone();

@@ -31,7 +31,7 @@ fn assert_clean(sim: &Simulation, label: &str) {
     }
 }
 
-const TO_SEPARATION: [&str; 2] = ["loading.stop_force_kn=0.002", "loading.max_cmod_mm=12"];
+const TO_SEPARATION: [&str; 2] = ["loading.stop_force_n=2", "loading.max_cmod_mm=12"];
 
 #[test]
 fn dct_work_of_fracture_matches_gf_and_peak_is_mesh_objective() {
@@ -82,7 +82,7 @@ fn seb_example_work_of_fracture_matches_gf() {
         "seb_gregoire2013.json",
         &[
             "packing.radius_mm=0.5",
-            "loading.stop_force_kn=0.001",
+            "loading.stop_force_n=1",
             "loading.max_cmod_mm=5",
         ],
     );
@@ -217,8 +217,11 @@ fn bad_scenes_name_the_field() {
         ("material.poisson_ratio=0.3", "material.poisson_ratio"),
         ("material.colour=\"red\"", "material"),
         ("material.strength_mpa=\"NaN\"", "material.strength_mpa"),
-        ("specimen.w_mm=200", "specimen.w_mm"),
-        ("loading.stop_force_kn=0", "loading.stop_force_kn"),
+        (
+            "specimen.load_line_to_back_mm=200",
+            "specimen.load_line_to_back_mm",
+        ),
+        ("loading.stop_force_n=0", "loading.stop_force_n"),
     ];
     for (set, field) in cases {
         let err =
@@ -296,7 +299,7 @@ fn regression_load_point_after_loss_of_contact_was_garbage() {
         "seb_gregoire2013.json",
         &[
             "packing.radius_mm=1.0",
-            "loading.stop_force_kn=0.0005",
+            "loading.stop_force_n=0.5",
             "loading.max_cmod_mm=5",
         ],
     );
@@ -347,7 +350,7 @@ fn regression_reduced_level_skipped_the_last_hinge_bonds() {
         &[
             "packing.radius_mm=0.5",
             "solver.level=reduced",
-            "loading.stop_force_kn=0.001",
+            "loading.stop_force_n=1",
             "loading.max_cmod_mm=5",
         ],
     );

@@ -46,7 +46,7 @@ pub fn case2_coarse() -> fracfit_specimen::Scene {
         &[
             "packing.radius_mm=1.5",
             "loading.max_cmod_mm=0.5",
-            "solver.tolerance=1e-3",
+            "solver.tolerance_of_strength=1e-3",
         ],
     )
 }

@@ -192,7 +192,7 @@ fn the_shift_laws_give_the_textbook_factors() {
     let wlf = Shift::Wlf {
         c1: 17.44,
         c2_k: 51.6,
-        reference_c: -24.0,
+        reference_temperature_c: -24.0,
     };
     assert!(close(
         wlf.factor(-24.0).expect("at the reference"),
@@ -202,10 +202,10 @@ fn the_shift_laws_give_the_textbook_factors() {
     let a = wlf.factor(-34.0).expect("10 K below");
     assert!(close(a.log10(), 174.4 / 41.6, 1e-12), "{a}");
     // Arrhenius: a_T(T₁→T₃) = a_T(T₁→T₂)·a_T(T₂→T₃), colder is slower (a_T > 1).
-    let at = |reference_c: f64, t: f64| {
+    let at = |reference_temperature_c: f64, t: f64| {
         Shift::Arrhenius {
             activation_j_mol: 2e5,
-            reference_c,
+            reference_temperature_c,
         }
         .factor(t)
         .expect("finite")
@@ -248,13 +248,13 @@ fn bad_series_and_shifts_name_the_field() {
     let pole = Shift::Wlf {
         c1: 17.44,
         c2_k: 51.6,
-        reference_c: 0.0,
+        reference_temperature_c: 0.0,
     }
     .factor(-60.0);
     assert!(pole.expect_err("pole").to_string().contains("pole"));
     let overflow = Shift::Arrhenius {
         activation_j_mol: 1e8,
-        reference_c: 20.0,
+        reference_temperature_c: 20.0,
     }
     .factor(-40.0);
     assert!(

@@ -11,19 +11,19 @@ use fracfit_tests::{assert_curves_close, example_with, snapshot};
 /// SBS-AC13 at 20 °C (Adv. Civ. Eng. 2022, article 9405338, table 2): its relative moduli
 /// times its instantaneous 1550 MPa, τ from 10⁻⁵ to 10³ s; shifted by Arrhenius with
 /// 205 kJ/mol (our choice; the paper gives no shift).
-const LITERATURE: &str = r#"{"equilibrium_gpa": 0.0212815, "prony": [
+const LITERATURE: &str = r#"{"equilibrium_modulus_gpa": 0.0212815, "prony": [
  {"modulus_gpa": 0.484964, "tau_s": 1e-5}, {"modulus_gpa": 0.313286, "tau_s": 1e-4},
  {"modulus_gpa": 0.3313435, "tau_s": 1e-3}, {"modulus_gpa": 0.224719, "tau_s": 1e-2},
  {"modulus_gpa": 0.1054465, "tau_s": 1e-1}, {"modulus_gpa": 0.0415245, "tau_s": 1},
  {"modulus_gpa": 0.016709, "tau_s": 10}, {"modulus_gpa": 0.006634, "tau_s": 100},
  {"modulus_gpa": 0.004092, "tau_s": 1000}],
- "shift": {"law": "arrhenius", "activation_j_mol": 205000, "reference_c": 20}}"#;
+ "shift": {"law": "arrhenius", "activation_j_mol": 205000, "reference_temperature_c": 20}}"#;
 
 /// Its glassy modulus (GPa): the cohesive bonds' elastic branch in these runs.
 const LITERATURE_GLASSY_GPA: &str = "1.55";
 
 /// A series whose limits are the scene's default modulus (14.2 GPa glassy) and 4 GPa.
-const LIMITS: &str = r#"{"equilibrium_gpa": 4.0, "prony": [
+const LIMITS: &str = r#"{"equilibrium_modulus_gpa": 4.0, "prony": [
  {"modulus_gpa": 6.0, "tau_s": 1.0}, {"modulus_gpa": 4.2, "tau_s": 30.0}]}"#;
 
 fn compact(json: &str) -> String {
@@ -144,8 +144,8 @@ fn bad_viscoelastic_input_is_refused_naming_the_field() {
     let one = |tau: &str| format!(r#"{{"prony": [{{"modulus_gpa": 1.0, "tau_s": {tau}}}]}}"#);
     let two_bad =
         r#"{"prony": [{"modulus_gpa": 1.0, "tau_s": 1.0}, {"modulus_gpa": 1.0, "tau_s": -2.0}]}"#;
-    let overflow = r#"{"prony": [{"modulus_gpa": 1.0, "tau_s": 1.0}], "shift": {"law": "arrhenius", "activation_j_mol": 1e9, "reference_c": 20}}"#;
-    let pole = r#"{"prony": [{"modulus_gpa": 1.0, "tau_s": 1.0}], "shift": {"law": "wlf", "c1": 19, "c2_k": 92, "reference_c": 20}}"#;
+    let overflow = r#"{"prony": [{"modulus_gpa": 1.0, "tau_s": 1.0}], "shift": {"law": "arrhenius", "activation_j_mol": 1e9, "reference_temperature_c": 20}}"#;
+    let pole = r#"{"prony": [{"modulus_gpa": 1.0, "tau_s": 1.0}], "shift": {"law": "wlf", "c1": 19, "c2_k": 92, "reference_temperature_c": 20}}"#;
     let good = one("1.0");
     let cases: Vec<(Vec<String>, &str)> = vec![
         (

@@ -11,11 +11,11 @@ use fracfit_specimen::simulate::{Simulation, curve_difference_pct, simulate};
 use fracfit_tests::{assert_curves_close, example_with, same_steps_difference, worst_balance};
 
 /// A series whose limits are 14.2 GPa (glassy) and 4 GPa (equilibrium).
-const LIMITS: &str = r#"{"equilibrium_gpa":4.0,"prony":[{"modulus_gpa":6.0,"tau_s":1.0},{"modulus_gpa":4.2,"tau_s":30.0}]}"#;
+const LIMITS: &str = r#"{"equilibrium_modulus_gpa":4.0,"prony":[{"modulus_gpa":6.0,"tau_s":1.0},{"modulus_gpa":4.2,"tau_s":30.0}]}"#;
 
 /// SBS-AC13 at 20 °C (Adv. Civ. Eng. 2022, article 9405338, table 2) with an Arrhenius
 /// shift of 205 kJ/mol, as in `examples/dct_viscoelastic.json`; glassy 1.55 GPa.
-const LITERATURE: &str = r#"{"equilibrium_gpa":0.0212815,"prony":[{"modulus_gpa":0.484964,"tau_s":1e-5},{"modulus_gpa":0.313286,"tau_s":1e-4},{"modulus_gpa":0.3313435,"tau_s":1e-3},{"modulus_gpa":0.224719,"tau_s":1e-2},{"modulus_gpa":0.1054465,"tau_s":1e-1},{"modulus_gpa":0.0415245,"tau_s":1},{"modulus_gpa":0.016709,"tau_s":10},{"modulus_gpa":0.006634,"tau_s":100},{"modulus_gpa":0.004092,"tau_s":1000}],"shift":{"law":"arrhenius","activation_j_mol":205000,"reference_c":20}}"#;
+const LITERATURE: &str = r#"{"equilibrium_modulus_gpa":0.0212815,"prony":[{"modulus_gpa":0.484964,"tau_s":1e-5},{"modulus_gpa":0.313286,"tau_s":1e-4},{"modulus_gpa":0.3313435,"tau_s":1e-3},{"modulus_gpa":0.224719,"tau_s":1e-2},{"modulus_gpa":0.1054465,"tau_s":1e-1},{"modulus_gpa":0.0415245,"tau_s":1},{"modulus_gpa":0.016709,"tau_s":10},{"modulus_gpa":0.006634,"tau_s":100},{"modulus_gpa":0.004092,"tau_s":1000}],"shift":{"law":"arrhenius","activation_j_mol":205000,"reference_temperature_c":20}}"#;
 
 fn scene(set: &[String]) -> Result<Scene, SceneError> {
     let base = ["packing.radius_mm=1.5", "fracture_region=ligament"];
@@ -87,7 +87,10 @@ fn at_a_very_low_rate_the_phased_bulk_is_the_elastic_microfabric_at_the_equilibr
 fn the_reduced_level_gives_the_full_levels_phased_viscoelastic_dct_within_0_1_percent() {
     // Each level on its own step control (the reduced one on its ladder): at the default
     // curve error (3·10⁻⁴) their time steps differ enough for 0.125 % RMS; at 10⁻⁴, 0.03 %.
-    let at = ["loading.temperature_c=-10", "solver.max_curve_error=1e-4"];
+    let at = [
+        "loading.temperature_c=-10",
+        "solver.max_curve_error_of_peak=1e-4",
+    ];
     let full = run(&binder_phases(1.55, Some(LITERATURE), "full", &at));
     let reduced = run(&binder_phases(1.55, Some(LITERATURE), "reduced", &at));
     let (rms, worst) = curve_difference_pct(&reduced.summary.curve, &full.summary.curve);

@@ -208,7 +208,7 @@ fn a_colder_strip_is_the_reference_strip_pulled_faster_by_a_t() {
     let shift = Shift::Wlf {
         c1: 19.0,
         c2_k: 92.0,
-        reference_c: -12.0,
+        reference_temperature_c: -12.0,
     };
     let a_t = shift.factor(-24.0).expect("a_T");
     assert!(a_t > 100.0, "colder relaxes slower: a_T {a_t}");

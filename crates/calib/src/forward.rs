@@ -11,10 +11,10 @@ use crate::params::Space;
 /// Fewest steps a forward run takes over the measured CMOD range.
 pub const STEPS_OVER_RANGE: f64 = 100.0;
 
-/// The stop force of a forward run (kN): far below any measured force, so the run goes on
+/// The stop force of a forward run (N): far below any measured force, so the run goes on
 /// to the record's last CMOD and every measured point has a simulated one (a scene's own
-/// 0.1 kN ended the run at 2.6 mm where a record ran on to 3.25 mm).
-pub const FORWARD_STOP_FORCE_KN: f64 = 1e-6;
+/// 100 N ended the run at 2.6 mm where a record ran on to 3.25 mm).
+pub const FORWARD_STOP_FORCE_N: f64 = 1e-3;
 
 /// Something that turns an unbounded parameter point into a force–CMOD curve.
 pub trait Forward: Send + Sync {
@@ -113,14 +113,14 @@ pub struct SceneForward {
 
 impl SceneForward {
     /// A forward model of `scene` that stops at `final_cmod_mm` (not at the scene's stop
-    /// force: [`FORWARD_STOP_FORCE_KN`]), with steps no longer than
+    /// force: [`FORWARD_STOP_FORCE_N`]), with steps no longer than
     /// the range over [`STEPS_OVER_RANGE`], so the curve is resolved wherever residuals are
     /// taken (at 50 the linear interpolation between steps biased a twin fit's strength by
     /// 0.23%, at 100 by 0.08%).
     pub fn new(scene: &Scene, final_cmod_mm: f64) -> Self {
         let mut scene = scene.clone();
         scene.loading.max_cmod_mm = final_cmod_mm;
-        scene.loading.stop_force_kn = FORWARD_STOP_FORCE_KN;
+        scene.loading.stop_force_n = FORWARD_STOP_FORCE_N;
         scene.solver.max_step_mm = scene
             .solver
             .max_step_mm

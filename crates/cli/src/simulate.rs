@@ -65,6 +65,9 @@ pub fn load_scene(path: &PathBuf, set: &[String]) -> anyhow::Result<Scene> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("cannot read the scene file {}", path.display()))?;
     let mut scene = Scene::parse(&text, set)?;
+    for d in &scene.deprecations {
+        eprintln!("warning: {}: {d}", path.display());
+    }
     // A picture's path is relative to the scene file.
     if let Some(image) = scene.microstructure.as_mut().and_then(|m| m.image.as_mut()) {
         let p = PathBuf::from(&image.path);

@@ -11,7 +11,7 @@ use support::run::{example, fracfit_json};
 const COARSE: [&str; 3] = [
     "packing.radius_mm=1.5",
     "loading.max_cmod_mm=0.5",
-    "solver.tolerance=1e-3",
+    "solver.tolerance_of_strength=1e-3",
 ];
 
 #[test]

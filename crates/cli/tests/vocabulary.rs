@@ -116,3 +116,41 @@ fn every_choice_flag_lists_its_values_in_help() {
         "{stderr}"
     );
 }
+
+/// Scene fields renamed to say their unit or what they are a share of (`stop_force_kn` →
+/// `stop_force_n`, `w_mm` → `load_line_to_back_mm`, `solver.tolerance` →
+/// `solver.tolerance_of_strength`): a scene saved with the old names runs as the new one
+/// does, with a warning naming each old field.
+#[test]
+fn a_scene_saved_with_the_old_field_names_runs_the_same_with_warnings() {
+    let new = std::fs::read_to_string(example("dct_homogeneous.json")).expect("example");
+    let old = new
+        .replace("\"stop_force_n\": 100.0", "\"stop_force_kn\": 0.1")
+        .replace("\"load_line_to_back_mm\"", "\"w_mm\"");
+    assert_ne!(old, new);
+    let dir = std::env::temp_dir().join(format!("fracfit-old-scene-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let path = dir.join("old.json");
+    std::fs::write(&path, old).expect("write");
+    let run = |scene: &str, set: &[&str]| {
+        let mut args = vec!["simulate", scene, "--set", "packing.radius_mm=1.5", "--json"];
+        for s in set {
+            args.extend(["--set", s]);
+        }
+        let out = fracfit(&args);
+        let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+        assert!(out.status.success(), "{stderr}");
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+        (v, stderr)
+    };
+    let scene_new = example("dct_homogeneous.json");
+    let (a, quiet) = run(&scene_new, &["solver.tolerance_of_strength=2e-4"]);
+    let (b, said) = run(&path.to_string_lossy(), &["solver.tolerance=2e-4"]);
+    std::fs::remove_dir_all(&dir).ok();
+    assert!(!quiet.contains("deprecated"), "{quiet}");
+    for field in ["loading.stop_force_kn", "specimen.w_mm", "solver.tolerance"] {
+        assert!(said.contains(&format!("`{field}` is deprecated")), "{field}: {said}");
+    }
+    assert_eq!(a["peak_force_n"], b["peak_force_n"]);
+    assert_eq!(a["curve"], b["curve"], "the same run");
+}

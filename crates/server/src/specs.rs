@@ -407,13 +407,19 @@ impl CalibrationRequest {
         };
         let refs: Vec<&Scene> = scenes.iter().map(|(_, s)| s).collect();
         let space = shared.per_scene(&own, &refs, &self.bounds)?;
+        let notes = fit
+            .note
+            .into_iter()
+            .chain(self.deprecations())
+            .chain(scenes.iter().flat_map(|(_, s)| s.deprecations.clone()))
+            .collect();
         Ok(CalibrationPlan {
             scenes,
             curve_scenes: self.curve_scenes()?,
             space,
             config,
             auto: fit.auto,
-            notes: fit.note.into_iter().chain(self.deprecations()).collect(),
+            notes,
         })
     }
 

@@ -389,7 +389,7 @@ async fn realisations_fit_the_mean_of_two_draws_and_report_their_band() {
     let coarse = [
         "packing.radius_mm=1.5",
         "loading.max_cmod_mm=0.5",
-        "solver.tolerance=1e-3",
+        "solver.tolerance_of_strength=1e-3",
     ];
     let id = twin_with(&app, "dct_heterogeneous_case2", &coarse).await;
     let job = calibrated(

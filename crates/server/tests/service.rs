@@ -189,7 +189,7 @@ async fn two_hundred_submissions_from_twenty_clients_all_finish_each_claimed_onc
                 for k in 0..10 {
                     // Distinct scenes (a different stop force) so no two requests are the same.
                     let body = json!({"scene": "seb_gregoire2013",
-                        "set": ["packing.radius_mm=1.0", format!("loading.stop_force_kn={}", 0.02 + 0.001 * (10 * c + k) as f64)]});
+                        "set": ["packing.radius_mm=1.0", format!("loading.stop_force_n={}", 20.0 + (10 * c + k) as f64)]});
                     let r = post_json(&app, "/v1/simulations", body).await;
                     assert_eq!(r.status, StatusCode::ACCEPTED, "{}", r.text);
                     ids.push(r.body["id"].as_i64().expect("id"));

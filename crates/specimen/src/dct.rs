@@ -25,7 +25,7 @@ pub struct DctGeometry {
     /// Thickness B.
     pub thickness_mm: f64,
     /// W: load line to the back edge.
-    pub w_mm: f64,
+    pub load_line_to_back_mm: f64,
     /// a: load line to the notch tip.
     pub notch_length_mm: f64,
     /// Load line to the flat face, where the CMOD gauge sits.
@@ -43,7 +43,7 @@ impl Default for DctGeometry {
         Self {
             diameter_mm: 150.0,
             thickness_mm: 50.0,
-            w_mm: 110.0,
+            load_line_to_back_mm: 110.0,
             notch_length_mm: 27.5,
             load_line_to_face_mm: 35.0,
             hole_diameter_mm: 25.0,
@@ -58,7 +58,7 @@ pub fn validate(g: &DctGeometry, radius_mm: f64) -> Result<(), SceneError> {
     let fields = [
         ("specimen.diameter_mm", g.diameter_mm),
         ("specimen.thickness_mm", g.thickness_mm),
-        ("specimen.w_mm", g.w_mm),
+        ("specimen.load_line_to_back_mm", g.load_line_to_back_mm),
         ("specimen.notch_length_mm", g.notch_length_mm),
         ("specimen.load_line_to_face_mm", g.load_line_to_face_mm),
         ("specimen.hole_diameter_mm", g.hole_diameter_mm),
@@ -69,25 +69,25 @@ pub fn validate(g: &DctGeometry, radius_mm: f64) -> Result<(), SceneError> {
         require_positive(field, v)?;
     }
     let r = 0.5 * g.diameter_mm;
-    if g.w_mm >= g.diameter_mm || g.w_mm <= r {
+    if g.load_line_to_back_mm >= g.diameter_mm || g.load_line_to_back_mm <= r {
         return Err(SceneError::field(
-            "specimen.w_mm",
+            "specimen.load_line_to_back_mm",
             format!(
                 "must lie between D/2 = {r} mm and D = {} mm, got {}",
-                g.diameter_mm, g.w_mm
+                g.diameter_mm, g.load_line_to_back_mm
             ),
         ));
     }
-    if g.notch_length_mm >= g.w_mm {
+    if g.notch_length_mm >= g.load_line_to_back_mm {
         return Err(SceneError::field(
             "specimen.notch_length_mm",
             format!(
                 "the notch tip must lie before the back edge (W = {} mm)",
-                g.w_mm
+                g.load_line_to_back_mm
             ),
         ));
     }
-    let centre = g.w_mm - r;
+    let centre = g.load_line_to_back_mm - r;
     if g.load_line_to_face_mm + centre >= r {
         return Err(SceneError::field(
             "specimen.load_line_to_face_mm",
@@ -107,5 +107,9 @@ pub fn validate(g: &DctGeometry, radius_mm: f64) -> Result<(), SceneError> {
             "the holes must lie inside the specimen",
         ));
     }
-    check_resolution(radius_mm, g.notch_width_mm, g.w_mm - g.notch_length_mm)
+    check_resolution(
+        radius_mm,
+        g.notch_width_mm,
+        g.load_line_to_back_mm - g.notch_length_mm,
+    )
 }

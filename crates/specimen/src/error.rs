@@ -67,10 +67,17 @@ pub fn scene_field(quantity: &str, material: &str) -> String {
         "kink_force_ratio" => "material.softening_kink.force_ratio".into(),
         "radius" => "packing.radius_mm".into(),
         "initial_step" | "min_step" | "max_step" => solver(&format!("{quantity}_mm")),
-        "tolerance" | "max_force_change" | "max_curve_error" | "max_iterations" | "lazy_watch"
-        | "lazy_activation" | "lazy_max_variables" => solver(quantity),
+        // The solver's ratios, named in the scene for what they are a share of.
+        "tolerance" | "max_force_change" | "max_curve_error" | "lazy_watch" | "lazy_activation" => {
+            let share = match quantity {
+                "max_force_change" | "max_curve_error" => "peak",
+                _ => "strength",
+            };
+            solver(&format!("{quantity}_of_{share}"))
+        }
+        "max_iterations" | "lazy_max_variables" => solver(quantity),
         "max_cmod" => "loading.max_cmod_mm".into(),
-        "stop_force" => "loading.stop_force_kn".into(),
+        "stop_force" => "loading.stop_force_n".into(),
         "local_damping" | "safety" | "density_scale" | "servo_gain" | "max_steps" => {
             explicit(quantity)
         }

@@ -83,7 +83,7 @@ pub fn run(
         cmod_per_step_m: 1e-6 * x.cmod_per_step_um,
         gain: x.servo_gain,
         max_cmod_m: mm(scene.loading.max_cmod_mm),
-        stop_force_n: scene.loading.stop_force_kn * 1e3,
+        stop_force_n: scene.loading.stop_force_n,
         max_steps: x.max_steps,
         record_every_m: mm(x.record_every_mm),
     };

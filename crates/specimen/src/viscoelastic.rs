@@ -33,11 +33,11 @@ pub struct PronyTermSpec {
 pub struct ViscoelasticSpec {
     /// Equilibrium (long-time) modulus E∞ (GPa).
     #[serde(default)]
-    pub equilibrium_gpa: f64,
+    pub equilibrium_modulus_gpa: f64,
     /// The Maxwell arms.
     pub prony: Vec<PronyTermSpec>,
-    /// Time–temperature shift (`{"law": "wlf", "c1", "c2_k", "reference_c"}` or
-    /// `{"law": "arrhenius", "activation_j_mol", "reference_c"}`); absent, the series holds
+    /// Time–temperature shift (`{"law": "wlf", "c1", "c2_k", "reference_temperature_c"}` or
+    /// `{"law": "arrhenius", "activation_j_mol", "reference_temperature_c"}`); absent, the series holds
     /// at every temperature.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shift: Option<Shift>,
@@ -66,10 +66,10 @@ impl ViscoelasticSpec {
                 tau_s: t.tau_s,
             })
             .collect();
-        Prony::new(1e9 * self.equilibrium_gpa, terms).map_err(|e| {
+        Prony::new(1e9 * self.equilibrium_modulus_gpa, terms).map_err(|e| {
             let field = match &e {
                 ViscoelasticError::Empty => format!("{field}.prony"),
-                ViscoelasticError::Equilibrium(_) => format!("{field}.equilibrium_gpa"),
+                ViscoelasticError::Equilibrium(_) => format!("{field}.equilibrium_modulus_gpa"),
                 ViscoelasticError::Modulus { index, .. } => {
                     format!("{field}.prony[{index}].modulus_gpa")
                 }

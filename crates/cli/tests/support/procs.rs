@@ -172,7 +172,7 @@ pub fn post(
 /// A simulation of some tens of milliseconds, made distinct by `k` (its stop force).
 pub fn short_simulation(k: usize) -> Value {
     serde_json::json!({"scene": "seb_gregoire2013",
-        "set": ["packing.radius_mm=1.0", format!("loading.stop_force_kn={}", 0.02 + 1e-5 * k as f64)]})
+        "set": ["packing.radius_mm=1.0", format!("loading.stop_force_n={}", 20.0 + 0.01 * k as f64)]})
 }
 
 /// Submits `short_simulation(k)` with key `key`, trying each port in turn when one refuses

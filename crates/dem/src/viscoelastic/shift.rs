@@ -17,14 +17,14 @@ pub enum Shift {
         /// C₂ (K).
         c2_k: f64,
         /// Reference temperature (°C).
-        reference_c: f64,
+        reference_temperature_c: f64,
     },
     /// Arrhenius: ln a_T = (E_a/R)(1/T − 1/T_ref), temperatures in kelvin.
     Arrhenius {
         /// Activation energy (J/mol).
         activation_j_mol: f64,
         /// Reference temperature (°C).
-        reference_c: f64,
+        reference_temperature_c: f64,
     },
 }
 
@@ -41,9 +41,9 @@ impl Shift {
             Self::Wlf {
                 c1,
                 c2_k,
-                reference_c,
+                reference_temperature_c,
             } => {
-                let dt = temperature_c - reference_c;
+                let dt = temperature_c - reference_temperature_c;
                 if c2_k + dt <= 0.0 {
                     return fail(format!(
                         "WLF has its pole at C₂ + T − T_ref = 0: {c2_k} K + {dt} K ≤ 0"
@@ -53,9 +53,9 @@ impl Shift {
             }
             Self::Arrhenius {
                 activation_j_mol,
-                reference_c,
+                reference_temperature_c,
             } => {
-                let (t, r) = (temperature_c + 273.15, reference_c + 273.15);
+                let (t, r) = (temperature_c + 273.15, reference_temperature_c + 273.15);
                 (activation_j_mol / GAS_CONSTANT_J_MOL_K * (1.0 / t - 1.0 / r)).exp()
             }
         };

@@ -19,7 +19,7 @@ pub fn build(scene: &Scene, growth: Option<&Growth>, g: &DctGeometry) -> Result<
     let t = mm(g.thickness_mm);
     let arrangement = scene.arrangement();
     let big_r = mm(0.5 * g.diameter_mm);
-    let centre_x = mm(g.w_mm) - big_r;
+    let centre_x = mm(g.load_line_to_back_mm) - big_r;
     let face_x = -mm(g.load_line_to_face_mm);
     let hole_r = mm(0.5 * g.hole_diameter_mm);
     let hole_y = mm(g.hole_offset_mm);
@@ -27,7 +27,7 @@ pub fn build(scene: &Scene, growth: Option<&Growth>, g: &DctGeometry) -> Result<
         normal: [0.0, 1.0],
         offset_m: 0.0,
         tip_m: mm(g.notch_length_mm),
-        end_m: mm(g.w_mm),
+        end_m: mm(g.load_line_to_back_mm),
         notch_width_m: mm(g.notch_width_mm),
     };
     let inside = |x: f64, y: f64| {

@@ -10,6 +10,7 @@ use serde_json::Value;
 mod bulk;
 mod limits;
 mod overrides;
+mod renamed;
 
 pub use crate::dct::DctGeometry;
 pub use crate::error::SceneError;
@@ -104,7 +105,7 @@ pub struct LoadingSpec {
     /// sets the reported test time.
     pub cmod_rate_mm_per_s: f64,
     /// Stop once the post-peak force falls below this (kN).
-    pub stop_force_kn: f64,
+    pub stop_force_n: f64,
     /// Stop at this CMOD (mm).
     pub max_cmod_mm: f64,
     /// Test temperature (°C): where a viscoelastic bulk's shift is evaluated; absent, at
@@ -117,7 +118,7 @@ impl Default for LoadingSpec {
     fn default() -> Self {
         Self {
             cmod_rate_mm_per_s: 0.017,
-            stop_force_kn: 0.1,
+            stop_force_n: 100.0,
             max_cmod_mm: 10.0,
             temperature_c: None,
         }
@@ -140,7 +141,7 @@ pub enum SolverLevel {
     /// bond stays elastic, as on a `"ligament"`).
     Reduced,
     /// Quasi-static condensed onto the elements that load, activated as they do (exact:
-    /// every element outside stays below `solver.lazy_activation` of its strength). Fast
+    /// every element outside stays below `solver.lazy_activation_of_strength` of its strength). Fast
     /// where few bonds soften at once (brittle mixtures); on request only.
     Lazy,
     /// The explicit dynamic reference (PFC-style), servo-controlled on CMOD.
@@ -225,14 +226,14 @@ pub struct SolverSpec {
     pub max_step_mm: f64,
     /// Smallest CMOD step before the run fails (mm).
     pub min_step_mm: f64,
-    /// Force residual tolerance as a fraction of the largest bond strength (–).
-    pub tolerance: f64,
+    /// Force residual tolerance as a share of the largest bond strength (–).
+    pub tolerance_of_strength: f64,
     /// Iterations per step before the step is cut.
     pub max_iterations: usize,
-    /// Largest force change per step as a fraction of the peak so far (–).
-    pub max_force_change: f64,
-    /// Largest gap between the curve and a step's chord, as a fraction of the peak (–, 0 off).
-    pub max_curve_error: f64,
+    /// Largest force change per step as a share of the peak so far (–).
+    pub max_force_change_of_peak: f64,
+    /// Largest gap between the curve and a step's chord, as a share of the peak (–, 0 off).
+    pub max_curve_error_of_peak: f64,
     /// Safety cap on steps.
     pub max_steps: usize,
     /// Reduced `"everywhere"`: half-width of the starting band about the crack line (mm).
@@ -242,9 +243,9 @@ pub struct SolverSpec {
     /// Reduced `"everywhere"`: most runs before giving up growing (the result says so).
     pub max_growth_rounds: usize,
     /// Lazy level: an element whose force over strength passes this joins the iterated set.
-    pub lazy_watch: f64,
+    pub lazy_watch_of_strength: f64,
     /// Lazy level: a step at whose end an element outside passes this is redone with it in.
-    pub lazy_activation: f64,
+    pub lazy_activation_of_strength: f64,
     /// Lazy level: most iterated variables (two per element). A run that needs more ends
     /// with `ActiveSetLimit` naming this field; nothing falls back to the full level (ask for
     /// `"full"`, or `"auto"`, which does not choose the lazy level).
@@ -255,8 +256,8 @@ impl SolverSpec {
     /// The lazy level's settings.
     pub fn lazy(&self) -> fracfit_dem::reduced::LazySettings {
         fracfit_dem::reduced::LazySettings {
-            watch: self.lazy_watch,
-            activation: self.lazy_activation,
+            watch: self.lazy_watch_of_strength,
+            activation: self.lazy_activation_of_strength,
             max_variables: self.lazy_max_variables,
         }
     }
@@ -273,16 +274,16 @@ impl Default for SolverSpec {
             initial_step_mm: 0.002,
             max_step_mm: 0.1,
             min_step_mm: 1e-7,
-            tolerance: 1e-4,
+            tolerance_of_strength: 1e-4,
             max_iterations: 60,
-            max_force_change: 0.04,
-            max_curve_error: 3e-4,
+            max_force_change_of_peak: 0.04,
+            max_curve_error_of_peak: 3e-4,
             max_steps: 5000,
             band_mm: 3.0,
             growth_threshold: 0.8,
             max_growth_rounds: 8,
-            lazy_watch: LAZY.watch,
-            lazy_activation: LAZY.activation,
+            lazy_watch_of_strength: LAZY.watch,
+            lazy_activation_of_strength: LAZY.activation,
             lazy_max_variables: LAZY.max_variables,
         }
     }
@@ -311,6 +312,10 @@ pub struct Scene {
     /// Heterogeneous microstructure: phases per particle; absent, `material` is everywhere.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub microstructure: Option<MicrostructureSpec>,
+    /// Fields the scene or its overrides gave by an old name, each read by its new one: the
+    /// warnings to show.
+    #[serde(skip)]
+    pub deprecations: Vec<String>,
 }
 
 impl Scene {
@@ -319,14 +324,18 @@ impl Scene {
     pub fn parse(text: &str, overrides: &[String]) -> Result<Self, SceneError> {
         let mut value: Value = serde_json::from_str(text)
             .map_err(|e| SceneError::field("scene", format!("not valid JSON: {e}")))?;
+        let mut deprecations = renamed::migrate(&mut value)?;
         for o in overrides {
-            apply_override(&mut value, o)?;
+            let (o, warning) = renamed::migrate_override(o)?;
+            deprecations.extend(warning);
+            apply_override(&mut value, &o)?;
         }
-        let scene: Scene = serde_path_to_error::deserialize(value).map_err(|e| {
+        let mut scene: Scene = serde_path_to_error::deserialize(value).map_err(|e| {
             let (field, reason) = json_error_field(e, "scene");
             SceneError::field(field, reason)
         })?;
         scene.validate()?;
+        scene.deprecations = deprecations;
         Ok(scene)
     }
 
@@ -398,19 +407,22 @@ impl Scene {
             "loading.cmod_rate_mm_per_s",
             self.loading.cmod_rate_mm_per_s,
         )?;
-        positive("loading.stop_force_kn", self.loading.stop_force_kn)?;
+        positive("loading.stop_force_n", self.loading.stop_force_n)?;
         self.validate_bulk()?;
         positive("loading.max_cmod_mm", self.loading.max_cmod_mm)?;
         let s = &self.solver;
         positive("solver.initial_step_mm", s.initial_step_mm)?;
         positive("solver.max_step_mm", s.max_step_mm)?;
         positive("solver.min_step_mm", s.min_step_mm)?;
-        positive("solver.tolerance", s.tolerance)?;
-        positive("solver.max_force_change", s.max_force_change)?;
-        if !(s.max_curve_error.is_finite() && s.max_curve_error >= 0.0) {
+        positive("solver.tolerance_of_strength", s.tolerance_of_strength)?;
+        positive(
+            "solver.max_force_change_of_peak",
+            s.max_force_change_of_peak,
+        )?;
+        if !(s.max_curve_error_of_peak.is_finite() && s.max_curve_error_of_peak >= 0.0) {
             return Err(SceneError::field(
-                "solver.max_curve_error",
-                format!("must be a fraction ≥ 0, got {}", s.max_curve_error),
+                "solver.max_curve_error_of_peak",
+                format!("must be a share ≥ 0, got {}", s.max_curve_error_of_peak),
             ));
         }
         limits::check_steps(s, self.loading.max_cmod_mm)?;
