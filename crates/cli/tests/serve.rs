@@ -2,19 +2,11 @@
 //! over SSE matches `fracfit calibrate`; jobs in flight survive `kill -9` and a restart, with
 //! the history intact; SIGTERM puts a running job back in the queue.
 
-use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
-
-fn free_port() -> u16 {
-    TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .expect("a free port")
-}
 
 fn temp_db(tag: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("fracfit-serve-{tag}-{}", std::process::id()));
@@ -56,7 +48,9 @@ fn token(db: &Path) -> String {
     t
 }
 
-fn start(db: &Path, port: u16) -> Server {
+/// `fracfit serve` on `db` at `port`, once it answers `/healthz`; none when the process
+/// exits first (its port was taken).
+fn try_start(db: &Path, port: u16) -> Option<Server> {
     let child = Command::new(env!("CARGO_BIN_EXE_fracfit"))
         .args(["serve", "--workers", "1", "--lease-s", "3", "--addr"])
         .arg(format!("127.0.0.1:{port}"))
@@ -66,16 +60,40 @@ fn start(db: &Path, port: u16) -> Server {
         .stderr(Stdio::null())
         .spawn()
         .expect("start fracfit serve");
-    let server = Server { child };
+    let mut server = Server { child };
     let start = Instant::now();
-    while http(port, "GET", "/healthz", "", "", "").is_err() {
+    loop {
+        if server.child.try_wait().ok().flatten().is_some() {
+            return None;
+        }
+        // Ours only when it answers as fracfit does, and is still running.
+        if let Ok((200, v)) = http(port, "GET", "/healthz", "", "", "")
+            && v["status"] == "ok"
+            && server.child.try_wait().ok().flatten().is_none()
+        {
+            return Some(server);
+        }
         assert!(
             start.elapsed() < Duration::from_secs(30),
             "the server did not come up"
         );
         std::thread::sleep(Duration::from_millis(100));
     }
-    server
+}
+
+/// `fracfit serve` on `db` at a free port, and the port. A port found free by binding and
+/// dropping a listener may be taken before the server binds it: it is retried on another.
+fn start_free(db: &Path) -> (Server, u16) {
+    for _ in 0..10 {
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .map(|a| a.port())
+            .expect("a free port");
+        if let Some(server) = try_start(db, port) {
+            return (server, port);
+        }
+    }
+    panic!("fracfit serve found no free port in 10 tries");
 }
 
 /// One request with `ureq`: status and JSON body (null when the body is not JSON). A 4xx or
@@ -213,8 +231,7 @@ fn evaluations(j: &Value) -> u64 {
 fn an_end_to_end_calibration_over_sse_matches_fracfit_calibrate() {
     let db = temp_db("e2e");
     let token = token(&db);
-    let port = free_port();
-    let mut server = start(&db, port);
+    let (mut server, port) = start_free(&db);
     let request = serde_json::json!({"scene": "dct_homogeneous", "set": ["packing.radius_mm=1.5"]});
     let id = submit(port, &token, &request);
     // Follow the event stream until the server closes it after the final event.
@@ -267,8 +284,7 @@ fn an_end_to_end_calibration_over_sse_matches_fracfit_calibrate() {
 fn jobs_killed_mid_run_survive_a_restart_and_the_history_stays() {
     let db = temp_db("kill");
     let token = token(&db);
-    let port = free_port();
-    let mut server = start(&db, port);
+    let (mut server, port) = start_free(&db);
     let ids: Vec<i64> = (0..3)
         .map(|_| submit(port, &token, &long_request()))
         .collect();
@@ -278,8 +294,7 @@ fn jobs_killed_mid_run_survive_a_restart_and_the_history_stays() {
     let before = history(port);
     server.child.kill().expect("kill -9");
     let _ = server.child.wait();
-    let port = free_port();
-    let mut server = start(&db, port);
+    let (mut server, port) = start_free(&db);
     assert_eq!(history(port), before, "the history survives the restart");
     for &id in &ids {
         let done = wait(port, id, "the job to end", ended);
@@ -313,9 +328,8 @@ fn jobs_killed_mid_run_survive_a_restart_and_the_history_stays() {
 #[test]
 fn sigterm_puts_a_running_job_back_in_the_queue() {
     let db = temp_db("term");
-    let port = free_port();
     let token = token(&db);
-    let mut server = start(&db, port);
+    let (mut server, port) = start_free(&db);
     let id = submit(port, &token, &long_request());
     wait(port, id, "a few forward runs", |j| {
         j["state"] == "running" && evaluations(j) >= 2
@@ -360,8 +374,7 @@ fn regression_the_docker_healthcheck_needed_bash_and_always_failed() {
     assert!(check.contains("\"fracfit\", \"healthcheck\""), "{check}");
     assert!(!check.contains("/dev/tcp"), "{check}");
     let db = temp_db("health");
-    let port = free_port();
-    let mut server = start(&db, port);
+    let (mut server, port) = start_free(&db);
     let url = format!("http://127.0.0.1:{port}/healthz");
     let ok = Command::new(env!("CARGO_BIN_EXE_fracfit"))
         .args(["healthcheck", "--url", &url])

@@ -133,7 +133,13 @@ fn a_scene_saved_with_the_old_field_names_runs_the_same_with_warnings() {
     let path = dir.join("old.json");
     std::fs::write(&path, old).expect("write");
     let run = |scene: &str, set: &[&str]| {
-        let mut args = vec!["simulate", scene, "--set", "packing.radius_mm=1.5", "--json"];
+        let mut args = vec![
+            "simulate",
+            scene,
+            "--set",
+            "packing.radius_mm=1.5",
+            "--json",
+        ];
         for s in set {
             args.extend(["--set", s]);
         }
@@ -149,7 +155,10 @@ fn a_scene_saved_with_the_old_field_names_runs_the_same_with_warnings() {
     std::fs::remove_dir_all(&dir).ok();
     assert!(!quiet.contains("deprecated"), "{quiet}");
     for field in ["loading.stop_force_kn", "specimen.w_mm", "solver.tolerance"] {
-        assert!(said.contains(&format!("`{field}` is deprecated")), "{field}: {said}");
+        assert!(
+            said.contains(&format!("`{field}` is deprecated")),
+            "{field}: {said}"
+        );
     }
     assert_eq!(a["peak_force_n"], b["peak_force_n"]);
     assert_eq!(a["curve"], b["curve"], "the same run");
