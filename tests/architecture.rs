@@ -258,7 +258,8 @@ fn no_crate_has_a_cycle_among_sibling_modules() {
 /// disk with such cycles is found at both levels.
 #[test]
 fn regression_the_module_graph_missed_super_and_grouped_imports() {
-    let dir = std::env::temp_dir().join(format!("fracfit-arch-{}", std::process::id()));
+    let scratch = tempfile::tempdir().expect("temp dir");
+    let dir = scratch.path().join("arch");
     let src = dir.join("src");
     std::fs::create_dir_all(src.join("q")).expect("dirs");
     let write = |p: &str, t: &str| std::fs::write(src.join(p), t).expect("write");

@@ -90,9 +90,11 @@ fn unknown_subcommand_is_a_clear_error() {
 
 #[test]
 fn simulate_json_has_the_documented_keys_and_writes_the_curve() {
-    let csv = std::env::temp_dir().join(format!("fracfit-curve-{}.csv", std::process::id()));
+    let scratch = tempfile::tempdir().expect("temp dir");
+    let csv = scratch.path().join("curve.csv");
     let csv_arg = csv.to_string_lossy().to_string();
-    let plot = std::env::temp_dir().join(format!("fracfit-curve-{}.svg", std::process::id()));
+    let scratch = tempfile::tempdir().expect("temp dir");
+    let plot = scratch.path().join("curve.svg");
     let svg_arg = plot.to_string_lossy().to_string();
     let scene = example("dct_homogeneous.json");
     let (v, stderr) = fracfit_json(&[
@@ -152,7 +154,8 @@ fn simulate_json_has_the_documented_keys_and_writes_the_curve() {
 /// machine's curve, the plot draws both, and the table says how many.
 #[test]
 fn simulate_a_snap_back_reports_the_jumps_and_plots_the_traced_path() {
-    let plot = std::env::temp_dir().join(format!("fracfit-snap-{}.svg", std::process::id()));
+    let scratch = tempfile::tempdir().expect("temp dir");
+    let plot = scratch.path().join("snap.svg");
     let svg_arg = plot.to_string_lossy().to_string();
     let scene = example("dct_homogeneous.json");
     let set = [
@@ -208,7 +211,8 @@ fn simulate_a_snap_back_reports_the_jumps_and_plots_the_traced_path() {
 
 #[test]
 fn simulate_heterogeneous_writes_the_crack_events_and_pictures_at_the_end_and_at_a_cmod() {
-    let dir = std::env::temp_dir().join(format!("fracfit-crack-{}", std::process::id()));
+    let scratch = tempfile::tempdir().expect("temp dir");
+    let dir = scratch.path().join("crack");
     std::fs::create_dir_all(&dir).expect("dir");
     let crack = dir.join("crack.json");
     let picture = dir.join("phases.svg");
@@ -382,7 +386,8 @@ fn bench_quick_json_has_the_documented_keys_and_a_small_reduced_error() {
 
 #[test]
 fn calibrate_json_has_the_documented_keys_and_the_plot_overlays_two_curves() {
-    let plot = std::env::temp_dir().join(format!("fracfit-fit-{}.svg", std::process::id()));
+    let scratch = tempfile::tempdir().expect("temp dir");
+    let plot = scratch.path().join("fit.svg");
     let svg_arg = plot.to_string_lossy().to_string();
     let (scene, data) = (
         example("dct_homogeneous.json"),
@@ -498,7 +503,8 @@ fn scaled_lab_file(scale: f64, tag: &str) -> std::path::PathBuf {
 
 #[test]
 fn calibrate_with_several_data_files_fits_replicates_and_plots_every_curve() {
-    let plot = std::env::temp_dir().join(format!("fracfit-reps-{}.svg", std::process::id()));
+    let scratch = tempfile::tempdir().expect("temp dir");
+    let plot = scratch.path().join("reps.svg");
     let (scene, data) = (
         example("dct_homogeneous.json"),
         example("dct_synthetic_lab.tsv"),
@@ -549,7 +555,8 @@ fn calibrate_with_several_data_files_fits_replicates_and_plots_every_curve() {
     let stdout = String::from_utf8_lossy(&table.stdout);
     assert!(stdout.contains("between-specimen spread"), "{stdout}");
     // A bad replicate file is an error naming that file and its line, before any run.
-    let broken = std::env::temp_dir().join(format!("fracfit-nan-{}.tsv", std::process::id()));
+    let scratch = tempfile::tempdir().expect("temp dir");
+    let broken = scratch.path().join("nan.tsv");
     let text = std::fs::read_to_string(&data).expect("example");
     std::fs::write(
         &broken,
@@ -597,7 +604,8 @@ fn calibrate_with_several_data_files_fits_replicates_and_plots_every_curve() {
 /// step 5; what converged before it is written, with the error beside it.
 #[test]
 fn regression_a_failed_run_wrote_an_empty_json_and_no_curve() {
-    let dir = std::env::temp_dir().join(format!("fracfit-partial-{}", std::process::id()));
+    let scratch = tempfile::tempdir().expect("temp dir");
+    let dir = scratch.path().join("partial");
     std::fs::create_dir_all(&dir).expect("dir");
     let curve = dir.join("curve.csv");
     let scene = example("dct_homogeneous.json");

@@ -49,7 +49,8 @@ fn calibrate_with_two_scenes_fits_one_material_and_reports_each_scene() {
     let (dct, seb) = (example("dct_homogeneous.json"), example("seb_asphalt.json"));
     let (a, b) = (twin(&dct, "dct"), twin(&seb, "seb"));
     let (a, b) = (a.display().to_string(), b.display().to_string());
-    let plot = std::env::temp_dir().join(format!("fracfit-joint-{}.svg", std::process::id()));
+    let scratch = tempfile::tempdir().expect("temp dir");
+    let plot = scratch.path().join("joint.svg");
     let plot_arg = plot.display().to_string();
     let mut args = vec![
         "calibrate",
@@ -176,7 +177,8 @@ fn calibrate_with_two_scenes_fits_one_material_and_reports_each_scene() {
         "{stderr}"
     );
     // The beam's curve, its file saying so, given as a replicate of the DC(T): refused.
-    let said = std::env::temp_dir().join(format!("fracfit-joint-said-{}.json", std::process::id()));
+    let scratch = tempfile::tempdir().expect("temp dir");
+    let said = scratch.path().join("joint-said.json");
     let mut text: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&b).expect("read")).expect("JSON");
     text["specimen"] = "SE(B)".into();

@@ -114,7 +114,8 @@ fn calibrate_by_default_chooses_e_and_the_law_and_prints_the_standard_figures() 
 
 #[test]
 fn a_broken_export_is_refused_naming_its_line_and_column() {
-    let dir = std::env::temp_dir().join(format!("fracfit-broken-{}", std::process::id()));
+    let scratch = tempfile::tempdir().expect("temp dir");
+    let dir = scratch.path().join("broken");
     std::fs::create_dir_all(&dir).expect("dir");
     let good = std::fs::read_to_string(example("dct_lab_export.tsv")).expect("export");
     let lines: Vec<&str> = good.lines().collect();

@@ -24,11 +24,12 @@ fn calibrate_with_realisations_fits_their_mean_and_draws_their_band() {
     let (v, _) = fracfit_json(&args);
     let curve = v["curve"].as_array().expect("curve");
     let column = |k: usize| -> Vec<f64> { curve.iter().filter_map(|p| p[k].as_f64()).collect() };
-    let pid = std::process::id();
-    let data = std::env::temp_dir().join(format!("fracfit-realisations-{pid}.json"));
+    let scratch = tempfile::tempdir().expect("temp dir");
+    let data = scratch.path().join("realisations.json");
     let body = serde_json::json!({ "cmod_mm": column(0), "force_n": column(1) });
     std::fs::write(&data, body.to_string()).expect("write");
-    let plot = std::env::temp_dir().join(format!("fracfit-realisations-{pid}.svg"));
+    let scratch = tempfile::tempdir().expect("temp dir");
+    let plot = scratch.path().join("realisations.svg");
     let (data_arg, plot_arg) = (data.display().to_string(), plot.display().to_string());
     let mut args = vec![
         "calibrate",

@@ -232,7 +232,8 @@ fn a_job_cancelled_through_one_api_stops_on_the_worker_running_it() {
 /// token are there, served by processes on PostgreSQL; a second copy into it is refused.
 #[test]
 fn migrate_store_moves_a_sqlite_history_to_postgres() {
-    let dir = std::env::temp_dir().join(format!("fracfit-migrate-{}", std::process::id()));
+    let scratch = tempfile::tempdir().expect("temp dir");
+    let dir = scratch.path().join("migrate");
     std::fs::create_dir_all(&dir).expect("temp dir");
     let sqlite = format!("sqlite://{}", dir.join("lab.db").display());
     let token = procs::token(&sqlite);

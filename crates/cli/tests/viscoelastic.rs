@@ -25,8 +25,8 @@ fn simulate_a_viscoelastic_dct_reports_its_temperature_rate_and_viscous_dissipat
     assert!(v["energy_balance_error"].as_f64().is_some_and(|e| e < 0.01));
     // "auto" on a ligament: the reduced level, which condenses once per time step.
     assert_eq!(v["solver"], "quasi-static reduced");
-    let plot =
-        std::env::temp_dir().join(format!("fracfit-viscoelastic-{}.svg", std::process::id()));
+    let scratch = tempfile::tempdir().expect("temp dir");
+    let plot = scratch.path().join("viscoelastic.svg");
     let plot_arg = plot.display().to_string();
     let out = fracfit(&[
         "simulate",

@@ -128,7 +128,8 @@ fn a_scene_saved_with_the_old_field_names_runs_the_same_with_warnings() {
         .replace("\"stop_force_n\": 100.0", "\"stop_force_kn\": 0.1")
         .replace("\"load_line_to_back_mm\"", "\"w_mm\"");
     assert_ne!(old, new);
-    let dir = std::env::temp_dir().join(format!("fracfit-old-scene-{}", std::process::id()));
+    let scratch = tempfile::tempdir().expect("temp dir");
+    let dir = scratch.path().join("old-scene");
     std::fs::create_dir_all(&dir).expect("dir");
     let path = dir.join("old.json");
     std::fs::write(&path, old).expect("write");

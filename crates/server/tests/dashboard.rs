@@ -18,7 +18,8 @@ use serde_json::Value;
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn dashboard_uploads_calibrates_plots_and_cancels_in_a_real_browser() {
     // The server, one worker, on a bound port.
-    let dir = std::env::temp_dir().join(format!("fracfit-dashboard-{}", std::process::id()));
+    let scratch = tempfile::tempdir().expect("temp dir");
+    let dir = scratch.path().join("dashboard");
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("temp dir");
     let service = Service::start(&dir.join("fracfit.db"), 1)
@@ -334,7 +335,8 @@ async fn dashboard_uploads_calibrates_plots_and_cancels_in_a_real_browser() {
 /// send the token: the stream was refused and the cost plot stayed empty without a word.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn regression_live_progress_failed_silently_under_private_reads() {
-    let dir = std::env::temp_dir().join(format!("fracfit-private-{}", std::process::id()));
+    let scratch = tempfile::tempdir().expect("temp dir");
+    let dir = scratch.path().join("private");
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("temp dir");
     let limits = fracfit_server::api::Limits {
@@ -380,7 +382,8 @@ async fn regression_live_progress_failed_silently_under_private_reads() {
 /// and draws every iteration once, none twice and none missed.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_closed_event_stream_is_resumed_with_last_event_id_and_draws_each_point_once() {
-    let dir = std::env::temp_dir().join(format!("fracfit-resume-{}", std::process::id()));
+    let scratch = tempfile::tempdir().expect("temp dir");
+    let dir = scratch.path().join("resume");
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("temp dir");
     let limits = fracfit_server::api::Limits {
