@@ -20,7 +20,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "material.softening=\"bilinear\"",
         "material.softening_kink.opening_ratio=0.3",
         "material.softening_kink.force_ratio=0.35",
-        "loading.stop_force_n=0.05",
+        "loading.stop_force_n=50",
         "solver.max_step_mm=0.005",
     ]
     .map(String::from)
